@@ -1,0 +1,1 @@
+"""The `vlatime` command line: a thin typer layer over the `vlatime` library."""
