@@ -1,0 +1,156 @@
+"""Metrics measured from a run's event log.
+
+Everything here is read off the timeline; nothing is copied from the closed
+form. The headline numbers are steady-state: they are measured over whole
+cycles, from the start of the second cycle's first action to the start of the
+last cycle's first action, so the cold start (the first observe and generate,
+reported as `startup_ms`, and a first cycle that may differ from the rest) and
+a cut-off last cycle do not bias them. With
+constant latencies the schedule is periodic and the window holds an exact
+number of periods, which is why the simulator meets the closed form to
+rounding error.
+
+- T_action: window time / actions executed in the window (ms per action).
+- T_halt: robot idle time in the window / cycles in the window. A cycle is a run
+  of executed actions conditioned on the same observation.
+- O_ge, O_oe: time generate (observe) spans overlap execution, per cycle.
+- halts per 100 actions and the idle-gap distribution: gaps between one
+  action's end and the next one's start, over the whole run after the first
+  action.
+- staleness: per executed action, the time (and the number of actions started)
+  between the capture of the observation it was conditioned on and its start.
+- accelerator utilisation: the union of accelerator spans / wall time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .events import ACCELERATOR_STAGES, EXECUTE, GENERATE, OBSERVE, PREDICTOR, EventLog
+
+
+@dataclass(frozen=True)
+class Metrics:
+    T_action_ms: float
+    T_halt_ms: float
+    O_ge_ms: float
+    O_oe_ms: float
+    halts_per_100_actions: float
+    idle_gap_ms: dict
+    staleness_ms: dict
+    staleness_actions: dict
+    accelerator_utilisation: float
+    actions: int
+    cycles: int
+    wall_ms: float
+    startup_ms: float
+    T_o_ms: float
+    T_g_ms: float
+    T_p_ms: float
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _union_length(s: np.ndarray, e: np.ndarray) -> float:
+    """Total length covered by intervals [s, e) (any order, may overlap)."""
+    if s.size == 0:
+        return 0.0
+    order = np.argsort(s, kind="stable")
+    s, e = s[order], e[order]
+    reach = np.maximum.accumulate(e)
+    new = np.empty(s.size, dtype=bool)
+    new[0] = True
+    new[1:] = s[1:] > reach[:-1]
+    starts = np.flatnonzero(new)
+    group_end = np.maximum.reduceat(e, starts)
+    return float(np.sum(group_end - s[starts]))
+
+
+def overlap(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> float:
+    """Time covered by both interval sets: |A| + |B| - |A u B| (each set's own union)."""
+    ua = _union_length(*a)
+    ub = _union_length(*b)
+    both = _union_length(np.concatenate([a[0], b[0]]), np.concatenate([a[1], b[1]]))
+    return max(0.0, ua + ub - both)
+
+
+def _clip(s: np.ndarray, e: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+    s2, e2 = np.clip(s, lo, hi), np.clip(e, lo, hi)
+    keep = e2 > s2
+    return s2[keep], e2[keep]
+
+
+def _q(x: np.ndarray, qs: Sequence[float]) -> list[float]:
+    if x.size == 0:
+        return [0.0 for _ in qs]
+    return [float(v) for v in np.percentile(x, qs)]
+
+
+def compute(log: EventLog, capture: np.ndarray) -> Metrics:
+    a = log.arrays()
+    stage = a["stage"]
+    ex = stage == EXECUTE
+    starts, ends, obs = a["start"][ex], a["end"][ex], a["obs"][ex]
+    n = starts.size
+    if n == 0:
+        raise ValueError("no action was executed")
+
+    first_of_cycle = np.flatnonzero(obs[1:] != obs[:-1]) + 1
+    if first_of_cycle.size >= 2:
+        i0, i1 = int(first_of_cycle[0]), int(first_of_cycle[-1])
+        k_win = int(first_of_cycle.size) - 1
+        w_start, w_end = float(starts[i0]), float(starts[i1])
+    else:  # too few cycles for a steady state: measure the whole run
+        i0, i1, k_win = 0, n, max(1, int(first_of_cycle.size) + 1)
+        w_start, w_end = float(starts[0]), float(ends[-1])
+    n_win = i1 - i0
+    span = w_end - w_start
+    busy = float(np.sum(ends[i0:i1] - starts[i0:i1]))
+    T_action = span / n_win
+    T_halt = max(0.0, span - busy) / k_win
+
+    exec_iv = _clip(starts, ends, w_start, w_end)
+
+    def per_cycle_overlap(st: int) -> float:
+        m = stage == st
+        return overlap(_clip(a["start"][m], a["end"][m], w_start, w_end), exec_iv) / k_win
+
+    def per_cycle_time(st: int) -> float:
+        m = stage == st
+        s, e = _clip(a["start"][m], a["end"][m], w_start, w_end)
+        return float(np.sum(e - s)) / k_win
+
+    gaps = starts[1:] - ends[:-1]
+    scale = max(1.0, float(ends[-1]))
+    halts = gaps[gaps > 1e-9 * scale]
+    p50, p95 = _q(halts, [50, 95])
+
+    stale_ms = starts - capture[:n]
+    stale_act = np.arange(n) - np.searchsorted(starts, capture[:n], side="left")
+    sm95 = _q(stale_ms, [95])[0]
+    wall = float(ends[-1])
+    acc = np.isin(stage, np.asarray(ACCELERATOR_STAGES, dtype=np.int8))
+    acc_busy = _union_length(*_clip(a["start"][acc], a["end"][acc], 0.0, wall))
+
+    return Metrics(
+        T_action_ms=T_action,
+        T_halt_ms=T_halt,
+        O_ge_ms=per_cycle_overlap(GENERATE),
+        O_oe_ms=per_cycle_overlap(OBSERVE),
+        halts_per_100_actions=100.0 * halts.size / n,
+        idle_gap_ms={"p50": p50, "p95": p95, "max": float(halts.max()) if halts.size else 0.0},
+        staleness_ms={"mean": float(stale_ms.mean()), "p95": sm95},
+        staleness_actions={"mean": float(stale_act.mean()), "p95": _q(stale_act.astype(float), [95])[0]},
+        accelerator_utilisation=acc_busy / wall if wall > 0 else 0.0,
+        actions=int(n),
+        cycles=int(first_of_cycle.size + 1),
+        wall_ms=wall,
+        startup_ms=float(starts[0]),
+        T_o_ms=per_cycle_time(OBSERVE),
+        T_g_ms=per_cycle_time(GENERATE),
+        T_p_ms=per_cycle_time(PREDICTOR),
+    )
