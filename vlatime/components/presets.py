@@ -124,7 +124,7 @@ _PI05_SMALL = replace(
     _PI05_FULL,
     preset="small",
     vision=VisionSpec(width=256, layers=4, mlp=1024, heads=4, patch=14, image_size=224),
-    vlm=DecoderSpec(width=512, layers=4, mlp=2048, heads=8, kv_heads=1, head_dim=64, vocab=32_768),
+    vlm=DecoderSpec(width=512, layers=4, mlp=1024, heads=8, kv_heads=1, head_dim=64, vocab=32_768),
     expert=DecoderSpec(width=256, layers=4, mlp=1024, heads=8, kv_heads=1, head_dim=64),
     predictor=PredictorSpec(in_dim=512, tokens=256, hidden=256, layers=4, heads=4, ffn=768, cond_dim=64),
 )

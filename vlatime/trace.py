@@ -1,0 +1,92 @@
+"""Chrome Trace Event Format export, for Perfetto and chrome://tracing.
+
+Each span becomes a complete event (`ph: "X"`, microseconds) on a track of its
+own stage (observe, generate, predictor, execute, transport), grouped by the
+resource that ran it. Halts, the gaps in which the robot waits, are spans of
+their own on a `halt` track. `args` carry the cycle, action and observation ids.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .atomic import write_text
+from .events import EXECUTE, RESOURCE_OF, STAGE_NAMES
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .simulate import SimResult
+
+_TRACKS = {"observe": 1, "generate": 2, "predictor": 3, "execute": 4, "halt": 5, "transport": 6}
+_PIDS = {"accelerator": 1, "robot": 2, "transport": 3}
+
+
+def chrome_trace(result: "SimResult") -> dict:
+    """The run's spans as a Chrome trace object (needs a result with its log)."""
+    log = result.log
+    if log is None:
+        from .errors import VlatimeError
+
+        raise VlatimeError("this run kept no event log: simulate with keep_log=True")
+    a = log.arrays()
+    events: list[dict] = []
+    for res, pid in _PIDS.items():
+        events.append({"ph": "M", "name": "process_name", "pid": pid, "tid": 0, "args": {"name": res}})
+    for name, tid in _TRACKS.items():
+        res = "robot" if name == "halt" else RESOURCE_OF[STAGE_NAMES.index(name)]
+        events.append({"ph": "M", "name": "thread_name", "pid": _PIDS[res], "tid": tid, "args": {"name": name}})
+        events.append({"ph": "M", "name": "thread_sort_index", "pid": _PIDS[res], "tid": tid, "args": {"sort_index": tid}})
+    for st, s, e, c, act, ob in zip(
+        a["stage"].tolist(), a["start"].tolist(), a["end"].tolist(), a["cycle"].tolist(), a["action"].tolist(), a["obs"].tolist()
+    ):
+        name = STAGE_NAMES[st]
+        events.append(
+            {
+                "name": name,
+                "cat": RESOURCE_OF[st],
+                "ph": "X",
+                "ts": s * 1000.0,
+                "dur": (e - s) * 1000.0,
+                "pid": _PIDS[RESOURCE_OF[st]],
+                "tid": _TRACKS[name],
+                "args": {"cycle": c, "action": act, "obs": ob},
+            }
+        )
+    ex = a["stage"] == EXECUTE
+    starts, ends, obs = a["start"][ex], a["end"][ex], a["obs"][ex]
+    gap_from = np.concatenate([[0.0], ends[:-1]])
+    gaps = starts - gap_from
+    for i in np.flatnonzero(gaps > 1e-9 * max(1.0, float(ends[-1]) if ends.size else 1.0)).tolist():
+        events.append(
+            {
+                "name": "halt",
+                "cat": "robot",
+                "ph": "X",
+                "ts": float(gap_from[i]) * 1000.0,
+                "dur": float(gaps[i]) * 1000.0,
+                "pid": _PIDS["robot"],
+                "tid": _TRACKS["halt"],
+                "args": {"before_action": i, "obs": int(obs[i]), "halt_ms": float(gaps[i])},
+            }
+        )
+    return {
+        "traceEvents": events,
+        "displayTimeUnit": "ms",
+        "otherData": {
+            "tool": "vlatime",
+            "pipeline": result.pipeline,
+            "profile": result.profile,
+            "params": result.params,
+            "seed": result.seed,
+            "deterministic": result.deterministic,
+        },
+    }
+
+
+def write_chrome_trace(result: "SimResult", path: str | os.PathLike) -> Path:
+    """Write the trace JSON atomically."""
+    return write_text(path, json.dumps(chrome_trace(result), separators=(",", ":")))
