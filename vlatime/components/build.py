@@ -34,6 +34,10 @@ def construction(device: str | torch.device, dtype: torch.dtype) -> Iterator[Non
     weights are left for `randomize_` (the torch and transformers initialisers
     are switched off)."""
     from transformers.initialization import no_init_weights
+    from transformers.utils import logging as hf_logging
+
+    # Expert configs carry no vocabulary, which transformers warns about at length.
+    hf_logging.set_verbosity_error()
 
     skip_init = nullcontext() if str(device) == "meta" else no_init_weights()
     with skip_init, torch.device(device), _default_dtype(dtype):

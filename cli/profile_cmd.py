@@ -1,0 +1,33 @@
+"""`vlatime profile`: measure real policy components into a profile file."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import typer
+
+from .main import app
+
+
+@app.command("profile")
+def profile_cmd(
+    model: str = typer.Option(..., "--model", help="pi05 or smolvla"),
+    preset: str = typer.Option("full", "--preset", help="full (real sizes), small or tiny"),
+    device: str = typer.Option("auto", "--device", help="auto, cpu or cuda"),
+    dtype: str = typer.Option("bf16", "--dtype", help="bf16 or fp32"),
+    samples: int = typer.Option(10, "--samples", help="timed samples per stage"),
+    warmup: int = typer.Option(2, "--warmup", help="warm-up runs per stage, reported apart"),
+    threads: Optional[int] = typer.Option(None, "--threads", help="torch CPU threads (default: torch's choice)"),
+    stages: Optional[str] = typer.Option(None, "--stages", help="comma-separated stages to time (default: all)"),
+    env: str = typer.Option("none", "--env", help="lift: time robosuite Lift for execute and capture cameras; none"),
+    out: Optional[str] = typer.Option(None, "--out", help="output path (default profiles/<model>-<preset>-<device>.json)"),
+    describe: bool = typer.Option(False, "--describe", help="print parameter and token counts; build nothing"),
+    fmt: str = typer.Option("table", "--format", help="table or json"),
+) -> None:
+    """Time observe, expert steps, RTC guided step, predictor and execute on real components."""
+    from vlatime.profiler import profile_main
+
+    profile_main(
+        model=model, preset=preset, device=device, dtype=dtype, samples=samples, warmup=warmup, threads=threads,
+        stages=stages, env=env, out=out, describe=describe, fmt=fmt,
+    )
