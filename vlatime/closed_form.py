@@ -95,6 +95,11 @@ def afm(
     Measured from the start X_0 of a cycle's first action, with m = max(g, e):
     action i starts at X_0 + i*m, the next observation starts at X_0 + W - t, and
     the period is P = max(W + T_o + g, (h - 1) m + e).
+
+    T_action and T_halt are exact from the first cycle on. So are O_ge and O_oe
+    while the robot halts every cycle; when it never halts (execution-bound)
+    the overlaps here are the steady state that the timeline reaches after a
+    transient of a few cycles.
     """
     o, g, e, t, p = observe, step, execute, transport, predictor
     m = max(g, e)
@@ -111,6 +116,15 @@ def afm(
     busy = (h - 1) * m + e
     P = max(W + o + g, busy)
     halting = W + o + g >= busy
+    if not halting:
+        # Execution-bound: the accelerator has slack every cycle, so after a
+        # transient it no longer waits on generation and the request alone sets
+        # when the next observation starts.
+        if p > 0:
+            pred_start = early
+            obs_start = early + p if fire else max(end, early + p)
+        else:
+            obs_start = early if fire else end
 
     # One period's accelerator spans (the cycle that starts after this one),
     # against the execution of three consecutive cycles.
@@ -124,13 +138,13 @@ def afm(
         regime = "robot never halts: execution-bound"
     elif g > e:
         regime = "generation slower than execution"
-    elif n_eo and o < min(n_eo, h) * e - (0 if fire else 0) and O_oe < n_eo * e:
-        regime = "early observation longer than observe"
+    elif fire and n_eo and O_oe < n_eo * e * (1 - 1e-12):
+        regime = "early-observation window longer than observe"
     else:
         regime = "paper regime"
     return ClosedForm(
         P / h,
-        P - h * e,
+        P - h * e if halting else 0.0,
         O_ge,
         O_oe,
         P,

@@ -1,0 +1,58 @@
+"""The numbers of pipelines.md, from the simulator and from the closed form."""
+
+from __future__ import annotations
+
+import pytest
+
+from vlatime import closed_form as cf
+from vlatime.simulate import comparison_table, simulate, simulate_all
+
+TABLE = [
+    ("sync", {"h": 5}, 74.6, 238.0),
+    ("sync", {"h": 10}, 50.8, 238.0),
+    ("afm", {"h": 10}, 34.6, 76.0),
+]
+
+
+@pytest.mark.parametrize("name,params,T_action,T_halt", TABLE)
+def test_table_rows_from_simulator_and_closed_form(default_profile, name, params, T_action, T_halt):
+    r = simulate(name, default_profile, actions=2000, params=params, deterministic=True)
+    assert r.metrics.T_action_ms == pytest.approx(T_action, rel=1e-9)
+    assert r.metrics.T_halt_ms == pytest.approx(T_halt, rel=1e-9)
+    assert r.closed_form.T_action_ms == pytest.approx(T_action, rel=1e-12)
+    assert r.closed_form.T_halt_ms == pytest.approx(T_halt, rel=1e-12)
+
+
+def test_afm_overlap_is_162(default_profile):
+    r = simulate("afm", default_profile, actions=2000, deterministic=True)
+    assert r.metrics.O_ge_ms == pytest.approx(162.0, rel=1e-9)
+    assert r.closed_form.O_ge_ms == pytest.approx(162.0, rel=1e-12)
+
+
+def test_appendix_row_from_the_paper_equation():
+    c = cf.paper(T_o=58, T_g=180, T_e=270, h=10, O_ge=162, O_oe=41.58)
+    assert c.T_action_ms == pytest.approx(30.442, abs=5e-4)
+    assert c.T_halt_ms == pytest.approx(34.42, abs=5e-4)
+
+
+def test_appendix_row_from_the_simulator(default_profile):
+    """O_oe = 41.58 = 0.77 x (N_eo = 2) x 27 ms: early observation in 77% of cycles."""
+    r = simulate("afm+random", default_profile, actions=200_000, params={"p": 0.77}, deterministic=True, seed=1)
+    assert r.closed_form.T_action_ms == pytest.approx(30.442, abs=5e-4)
+    assert r.closed_form.T_halt_ms == pytest.approx(34.42, abs=5e-4)
+    assert r.metrics.T_action_ms == pytest.approx(30.44, abs=0.02)
+    assert r.metrics.T_halt_ms == pytest.approx(34.42, abs=0.2)
+    assert r.metrics.O_oe_ms == pytest.approx(41.58, abs=0.2)
+
+
+def test_all_covers_every_pipeline_with_speedups(default_profile):
+    rs = simulate_all(default_profile, actions=1000, deterministic=True)
+    names = {r.pipeline for r in rs}
+    from vlatime.pipelines import PIPELINES
+
+    assert names == set(PIPELINES) and len(PIPELINES) == 10
+    df = comparison_table(rs)
+    assert df.loc[0, "T_action_speedup"] == 1.0
+    afm = df[df.pipeline == "afm"].iloc[0]
+    assert afm.T_action_speedup == pytest.approx(74.6 / 34.6)
+    assert afm.T_halt_speedup == pytest.approx(238 / 76)
