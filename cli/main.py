@@ -51,7 +51,3 @@ def main() -> None:
             print(f"error: {e.format_message()}", file=sys.stderr)
             sys.exit(e.exit_code or 2)
         raise
-
-
-if __name__ == "__main__":
-    main()

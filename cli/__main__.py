@@ -1,0 +1,5 @@
+"""`python -m cli` runs the `vlatime` command."""
+
+from cli.main import main
+
+main()
