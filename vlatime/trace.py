@@ -2,8 +2,14 @@
 
 Each span becomes a complete event (`ph: "X"`, microseconds) on a track of its
 own stage (observe, generate, predictor, execute, transport), grouped by the
-resource that ran it. Halts, the gaps in which the robot waits, are spans of
-their own on a `halt` track. `args` carry the cycle, action and observation ids.
+resource that ran it (one trace "process" per resource, one "thread" per
+stage). Halts, the gaps in which the robot waits between two actions, are spans
+of their own on a `halt` track; the wait before the first action is a
+`start-up` span on the same track, because the metrics leave it out of T_halt.
+`args` carry the cycle, action and observation ids.
+
+`until_ms` bounds the trace to the spans that start before it, so a trace of a
+long run stays small enough to open.
 """
 
 from __future__ import annotations
@@ -25,14 +31,20 @@ _TRACKS = {"observe": 1, "generate": 2, "predictor": 3, "execute": 4, "halt": 5,
 _PIDS = {"accelerator": 1, "robot": 2, "transport": 3}
 
 
-def chrome_trace(result: "SimResult") -> dict:
-    """The run's spans as a Chrome trace object (needs a result with its log)."""
+def chrome_trace(result: "SimResult", until_ms: float | None = None) -> dict:
+    """The run's spans as a Chrome trace object (needs a result with its log).
+
+    With `until_ms`, only spans (and halts) that start before it are kept.
+    """
     log = result.log
     if log is None:
         from .errors import VlatimeError
 
         raise VlatimeError("this run kept no event log: simulate with keep_log=True")
     a = log.arrays()
+    if until_ms is not None:
+        keep = a["start"] < until_ms
+        a = {k: v[keep] for k, v in a.items()}
     events: list[dict] = []
     for res, pid in _PIDS.items():
         events.append({"ph": "M", "name": "process_name", "pid": pid, "tid": 0, "args": {"name": res}})
@@ -57,20 +69,20 @@ def chrome_trace(result: "SimResult") -> dict:
             }
         )
     ex = a["stage"] == EXECUTE
-    starts, ends, obs = a["start"][ex], a["end"][ex], a["obs"][ex]
+    starts, ends, obs, cyc, acts = a["start"][ex], a["end"][ex], a["obs"][ex], a["cycle"][ex], a["action"][ex]
     gap_from = np.concatenate([[0.0], ends[:-1]])
     gaps = starts - gap_from
     for i in np.flatnonzero(gaps > 1e-9 * max(1.0, float(ends[-1]) if ends.size else 1.0)).tolist():
         events.append(
             {
-                "name": "halt",
+                "name": "halt" if i > 0 else "start-up",
                 "cat": "robot",
                 "ph": "X",
                 "ts": float(gap_from[i]) * 1000.0,
                 "dur": float(gaps[i]) * 1000.0,
                 "pid": _PIDS["robot"],
                 "tid": _TRACKS["halt"],
-                "args": {"before_action": i, "obs": int(obs[i]), "halt_ms": float(gaps[i])},
+                "args": {"cycle": int(cyc[i]), "action": int(acts[i]), "obs": int(obs[i]), "halt_ms": float(gaps[i])},
             }
         )
     return {
@@ -87,6 +99,6 @@ def chrome_trace(result: "SimResult") -> dict:
     }
 
 
-def write_chrome_trace(result: "SimResult", path: str | os.PathLike) -> Path:
+def write_chrome_trace(result: "SimResult", path: str | os.PathLike, until_ms: float | None = None) -> Path:
     """Write the trace JSON atomically."""
-    return write_text(path, json.dumps(chrome_trace(result), separators=(",", ":")))
+    return write_text(path, json.dumps(chrome_trace(result, until_ms), separators=(",", ":")))

@@ -1,0 +1,23 @@
+"""Charts of simulated runs: timelines, metric bars, distributions.
+
+Every function returns a `Chart` (`.figure`, `.to_dataframe()`, `.save(path)`),
+so a notebook can use them without the CLI. Runs must be simulated with
+`keep_log=True`, except for the bar charts, which read metrics only.
+"""
+
+from .bars import metric_bars, speedup_bars
+from .chart import FORMATS, Chart, check_format
+from .distributions import idle_gap_cdf, staleness_hist
+from .timeline import timeline, timelines
+
+__all__ = [
+    "Chart",
+    "FORMATS",
+    "check_format",
+    "timeline",
+    "timelines",
+    "metric_bars",
+    "speedup_bars",
+    "idle_gap_cdf",
+    "staleness_hist",
+]
