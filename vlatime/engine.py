@@ -52,17 +52,49 @@ class Action:
         self.cycle = obs if cycle < 0 else cycle
 
 
+class Lane:
+    """A capacity-1 lock on simulated time: FIFO, and free to take when idle.
+
+    `simpy.Resource` would do, but it costs two scheduled events per use even
+    when nobody waits; pipelines take the accelerator a few times per cycle, so
+    this keeps the common, uncontended case event-free.
+    """
+
+    __slots__ = ("env", "busy", "waiters")
+
+    def __init__(self, env: simpy.Environment) -> None:
+        self.env = env
+        self.busy = False
+        self.waiters: deque[simpy.Event] = deque()
+
+    def acquire(self) -> Optional[simpy.Event]:
+        """Take the lane now (returns None) or get an event that fires when it is yours."""
+        if not self.busy:
+            self.busy = True
+            return None
+        ev = self.env.event()
+        self.waiters.append(ev)
+        return ev
+
+    def release(self) -> None:
+        if self.waiters:
+            self.waiters.popleft().succeed()  # ownership passes straight on
+        else:
+            self.busy = False
+
+
 class Accelerator:
     """Runs accelerator stages, serialised unless the profile allows overlap."""
 
-    def __init__(self, env: simpy.Environment, log: EventLog, concurrent: bool) -> None:
+    def __init__(self, env: simpy.Environment, log: EventLog, concurrent: bool, detailed: bool = True) -> None:
         self.env = env
         self.log = log
         self.concurrent = concurrent
+        self.detailed = detailed
         if concurrent:
-            self._lanes = {s: simpy.Resource(env, 1) for s in (OBSERVE, GENERATE, PREDICTOR)}
+            self._lanes = {s: Lane(env) for s in (OBSERVE, GENERATE, PREDICTOR)}
         else:
-            shared = simpy.Resource(env, 1)
+            shared = Lane(env)
             self._lanes = {s: shared for s in (OBSERVE, GENERATE, PREDICTOR)}
 
     def run(
@@ -76,29 +108,38 @@ class Accelerator:
     ):
         """Occupy the accelerator for `durations` back to back (a process step).
 
-        Logs one span per duration. Once the accelerator is acquired the end time
+        Logs one span per duration (or, when not `detailed`, one span for the
+        whole run of pieces: the metrics need only the busy intervals, and a
+        10^6-action run then keeps a tenth of the spans). Once the accelerator is acquired the end time
         of every piece is known; `on_start(ends)` receives them before the time
         passes, so streamed actions can be handed over with their ready times.
         Returns the list of end times.
         """
         env = self.env
         lane = self._lanes[stage]
-        req = lane.request()
-        yield req
-        t = env.now
+        wait = lane.acquire()
+        if wait is not None:
+            yield wait
+        t0 = t = env.now
         ends: list[float] = []
         add = self.log.add
-        acts = iter(actions) if actions is not None else None
-        for d in durations:
-            a = next(acts) if acts is not None else -1
-            add(stage, t, t + d, cycle, a, obs)
-            t += d
-            ends.append(t)
+        if self.detailed:
+            acts = iter(actions) if actions is not None else None
+            for d in durations:
+                a = next(acts) if acts is not None else -1
+                add(stage, t, t + d, cycle, a, obs)
+                t += d
+                ends.append(t)
+        else:
+            for d in durations:
+                t += d
+                ends.append(t)
+            add(stage, t0, t, cycle, -1, obs)
         if on_start is not None:
             on_start(ends)
         if t > env.now:
             yield env.timeout(t - env.now)
-        lane.release(req)
+        lane.release()
         return ends
 
 
@@ -218,8 +259,16 @@ class Engine:
     `rng` is a separate stream for the pipeline's own decisions.
     """
 
-    def __init__(self, profile: Profile, n_actions: int, seed: int = 0, transport_ms: Optional[float] = None) -> None:
+    def __init__(
+        self,
+        profile: Profile,
+        n_actions: int,
+        seed: int = 0,
+        transport_ms: Optional[float] = None,
+        detailed: bool = True,
+    ) -> None:
         self.profile = profile
+        self.detailed = detailed
         self.env = simpy.Environment()
         self.log = EventLog()
         seeds = np.random.SeedSequence(seed).spawn(len(STAGES) + 1)
@@ -239,7 +288,7 @@ class Engine:
             if dist is not None:
                 self.draw[name] = dist.stream(np.random.default_rng(ss)).__next__
         self.denoise_steps = st.denoise_steps
-        self.accelerator = Accelerator(self.env, self.log, profile.accelerator_concurrent)
+        self.accelerator = Accelerator(self.env, self.log, profile.accelerator_concurrent, detailed)
         self.robot = Robot(self, n_actions)
         self.observations = 0
 

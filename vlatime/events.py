@@ -13,10 +13,12 @@ from __future__ import annotations
 
 from array import array
 from dataclasses import dataclass
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 OBSERVE, GENERATE, EXECUTE, PREDICTOR, TRANSPORT = 0, 1, 2, 3, 4
 STAGE_NAMES = ("observe", "generate", "execute", "predictor", "transport")
@@ -113,8 +115,10 @@ class EventLog:
         order = np.argsort(s, kind="stable")
         return s[order], e[order]
 
-    def to_dataframe(self) -> pd.DataFrame:
+    def to_dataframe(self) -> "pd.DataFrame":
         """The spans as a table, sorted by start time, with stage names and resources."""
+        import pandas as pd
+
         a = self.arrays()
         df = pd.DataFrame(
             {

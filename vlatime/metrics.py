@@ -70,12 +70,26 @@ def _union_length(s: np.ndarray, e: np.ndarray) -> float:
     return float(np.sum(group_end - s[starts]))
 
 
-def overlap(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> float:
-    """Time covered by both interval sets: |A| + |B| - |A u B| (each set's own union)."""
-    ua = _union_length(*a)
-    ub = _union_length(*b)
-    both = _union_length(np.concatenate([a[0], b[0]]), np.concatenate([a[1], b[1]]))
-    return max(0.0, ua + ub - both)
+class Busy:
+    """Cumulative busy time of a set of disjoint, sorted intervals (the robot's
+    executions): `at(t)` is the time spent busy in [0, t]."""
+
+    def __init__(self, s: np.ndarray, e: np.ndarray) -> None:
+        self.s, self.e = s, e
+        self.before = np.concatenate([[0.0], np.cumsum(e - s)])
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        i = np.searchsorted(self.s, t, side="right") - 1
+        ok = i >= 0
+        j = np.where(ok, i, 0)
+        inside = np.clip(t - self.s[j], 0.0, self.e[j] - self.s[j])
+        return np.where(ok, self.before[j] + inside, 0.0)
+
+    def overlap(self, s: np.ndarray, e: np.ndarray) -> float:
+        """Time intervals [s, e) (disjoint among themselves) spend overlapping these."""
+        if s.size == 0:
+            return 0.0
+        return float(np.sum(self.at(e) - self.at(s)))
 
 
 def _clip(s: np.ndarray, e: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
@@ -113,11 +127,12 @@ def compute(log: EventLog, capture: np.ndarray) -> Metrics:
     T_action = span / n_win
     T_halt = max(0.0, span - busy) / k_win
 
-    exec_iv = _clip(starts, ends, w_start, w_end)
+    busy_exec = Busy(starts, ends)
 
     def per_cycle_overlap(st: int) -> float:
+        # One lane per stage kind, so a stage's spans never overlap each other.
         m = stage == st
-        return overlap(_clip(a["start"][m], a["end"][m], w_start, w_end), exec_iv) / k_win
+        return busy_exec.overlap(*_clip(a["start"][m], a["end"][m], w_start, w_end)) / k_win
 
     def per_cycle_time(st: int) -> float:
         m = stage == st

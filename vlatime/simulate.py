@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Optional, Sequence, Union
+from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
-import pandas as pd
 from pydantic import ValidationError
 
 from .closed_form import ClosedForm
@@ -23,6 +22,9 @@ from .events import EventLog
 from .metrics import Metrics, compute
 from .pipelines import PIPELINES
 from .profile import Profile, load_profile
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 DEFAULT_ACTIONS = 10_000
 ProfileLike = Union[Profile, str, "os.PathLike[str]", None]
@@ -77,7 +79,7 @@ class SimResult:
         }
         return out
 
-    def spans(self) -> pd.DataFrame:
+    def spans(self) -> "pd.DataFrame":
         """The event log as a table (needs `keep_log=True`)."""
         if self.log is None:
             raise VlatimeError("this run kept no event log: simulate with keep_log=True")
@@ -146,7 +148,7 @@ def simulate(
     run_prof = prof.deterministic() if deterministic else prof
     closed = cls.closed_form(run_prof.stages, p)
 
-    eng = Engine(run_prof, int(actions), seed=seed, transport_ms=p.transport)
+    eng = Engine(run_prof, int(actions), seed=seed, transport_ms=p.transport, detailed=keep_log)
     pipe = cls(eng, p)
     pipe.start()
     eng.run(eng.robot.done)
@@ -210,9 +212,11 @@ def simulate_all(
     return out
 
 
-def comparison_table(results: Sequence[SimResult]) -> pd.DataFrame:
+def comparison_table(results: Sequence[SimResult]) -> "pd.DataFrame":
     """Table 1 layout: T_action and T_halt with speedups against sync h=5 (the
     first sync h=5 row, else the first row), closed form beside them."""
+    import pandas as pd
+
     base = next((r for r in results if r.pipeline == "sync" and r.params.get("h") == 5), results[0])
     rows = []
     for r in results:

@@ -95,6 +95,7 @@ class AFM(Pipeline):
         step = eng.draw["expert_step"]
         transport = eng.draw["transport"]
         add = eng.log.add
+        detailed = eng.detailed
         h = self.p.h
         while True:
             obs, capture = yield self._caches.get()
@@ -104,7 +105,7 @@ class AFM(Pipeline):
                 acts = []
                 for i, end in enumerate(ends):
                     t = transport()
-                    if t > 0:
+                    if t > 0 and detailed:
                         add(TRANSPORT, end, end + t, obs, first + i, obs)
                     acts.append(Action(obs, end + t, capture))
                 robot.extend(acts)
