@@ -207,6 +207,13 @@ def cv(samples_ms: Sequence[float]) -> float:
 # -- metadata -------------------------------------------------------------------------
 
 
+def _loadavg() -> Optional[float]:
+    try:
+        return os.getloadavg()[0]
+    except OSError:
+        return None
+
+
 def cpu_model() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -283,6 +290,7 @@ def measure(req: ProfileRequest, progress: bool = True) -> Profile:
     timings: dict[str, StageTiming] = {}
     n = req.warmup + req.samples
 
+    load_before = _loadavg()
     with _Progress(progress) as bar:
         bar.note(f"building {req.model} {req.preset} ({req.dtype}, {req.device}) with random weights")
         t0 = time.perf_counter()
@@ -402,6 +410,11 @@ def measure(req: ProfileRequest, progress: bool = True) -> Profile:
                 "observe: synthetic 224x224 camera frames (no capture), preprocessing and the prefix pass."
             )
         notes.append(TRANSPORT_NOTE)
+        load_after = _loadavg()
+        if load_before is not None and load_after is not None:
+            # Other processes on the same cores slow every stage; this says whether they were there.
+            notes.append(f"1-min load average {load_before:.2f} before and {load_after:.2f} after the run "
+                         f"({os.cpu_count()} CPUs).")
 
     desc = describe(req.model, req.preset)
     stages = _stages(s.denoise_steps, timings, control_period_ms)
@@ -534,14 +547,23 @@ def _print_summary(profile: Profile, path: Path, fmt: str) -> None:
     Console().print(t)
 
 
+def _count(flag: str, value: int | str | None) -> Optional[int]:
+    if value is None or isinstance(value, int):
+        return value
+    try:
+        return int(value)
+    except ValueError:
+        raise VlatimeError(f"{flag} must be a whole number, got {value!r}") from None
+
+
 def profile_main(
     model: str,
     preset: str = "full",
     device: str = "auto",
     dtype: str = "bf16",
-    samples: int = 10,
-    warmup: int = 2,
-    threads: Optional[int] = None,
+    samples: int | str = 10,
+    warmup: int | str = 2,
+    threads: int | str | None = None,
     stages: Optional[str] = None,
     env: str = "none",
     out: Optional[str] = None,
@@ -559,6 +581,7 @@ def profile_main(
         _need("transformers", "profile")
         _print_describe(_describe(model, preset), fmt)
         return
-    req = request(model, preset, device, dtype, samples, warmup, threads, stages, env, out)
+    req = request(model, preset, device, dtype, _count("--samples", samples), _count("--warmup", warmup),
+                  _count("--threads", threads), stages, env, out)
     profile, path = run(req, progress=True)
     _print_summary(profile, path, fmt)

@@ -29,7 +29,7 @@ def build(model: str, preset: str = "full", device: str = "cpu", dtype: str = "b
     """The policy with random weights on `device` in `dtype`, in eval mode."""
     import torch
 
-    from .build import DTYPES, construction, randomize_
+    from .construct import DTYPES, construction, randomize_
 
     cls = policy_class(model)
     with construction(device, DTYPES[dtype]):
@@ -52,7 +52,7 @@ def describe(model: str, preset: str = "full") -> dict:
     """
     import torch
 
-    from .build import construction, count_params
+    from .construct import construction, count_params
 
     s = spec(model, preset)
     with construction("meta", torch.bfloat16):

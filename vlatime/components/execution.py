@@ -60,9 +60,12 @@ class LiftExecution:
 
     def __init__(self, seed: int = 0, camera_size: int = CAMERA_SIZE):
         self.renderer = gl_backend()
-        logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
         import robosuite as suite
         from robosuite.controllers import load_composite_controller_config
+
+        # robosuite configures its logger on import; its per-make warnings
+        # (controllers for body parts a Panda lacks) are noise here.
+        logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
 
         self._suite = suite
         self.controller = load_composite_controller_config(controller="BASIC", robot="Panda")

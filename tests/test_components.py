@@ -1,0 +1,199 @@
+"""The policy components compute what their docstrings say, at tiny size."""
+
+from __future__ import annotations
+
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("transformers")
+
+from vlatime.components import build, describe, spec  # noqa: E402
+from vlatime.components.construct import construction, count_params  # noqa: E402
+from vlatime.components.flow import OffsetFreeNormalizer, rtc_prefix_weights  # noqa: E402
+from vlatime.components.kv import PrefixKV  # noqa: E402
+from vlatime.components.predictor import SaliencyPredictor, saliency_norm  # noqa: E402
+
+pytestmark = pytest.mark.torch
+
+
+@pytest.fixture(scope="module", params=["pi05", "smolvla"])
+def tiny(request):
+    policy = build(request.param, "tiny", "cpu", "fp32", seed=0)
+    obs = policy.example_observation(seed=1, frame_size=48)
+    return policy, obs, policy.observe(obs)
+
+
+def test_pi05_full_describe_counts_real_sizes():
+    d = describe("pi05", "full")
+    c = d["components"]
+    # SigLIP So400m (~0.41 B) + Gemma 2B with its 257k vocabulary (~2.51 B) = PaliGemma 2.92 B.
+    assert 0.40e9 < c["vision"]["params"] < 0.42e9
+    assert 2.50e9 < c["vlm"]["params"] < 2.52e9
+    # Gemma 300M (~0.31 B) plus pi0.5's adaptive-RMSNorm linears (37 x 1024 x 3072).
+    assert 0.42e9 < c["expert"]["params"] < 0.44e9
+    assert 3.2e9 < d["params"] < 3.4e9
+    assert d["params"] == c["vision"]["params"] + c["vlm"]["params"] + c["expert"]["params"]
+    assert c["vlm"]["tokens"] == 2 * 256 + 200
+    assert c["expert"]["tokens"] == 10
+
+
+def test_smolvla_full_describe():
+    d = describe("smolvla", "full")
+    assert 0.35e9 < d["params"] < 0.5e9
+    assert d["components"]["vision"]["per_image"] == 64
+    assert d["components"]["vlm"]["tokens"] == 2 * 64 + 48 + 1
+
+
+def test_meta_build_allocates_nothing():
+    with construction("meta", torch.bfloat16):
+        from vlatime.components.pi05 import Pi05
+
+        p = Pi05(spec("pi05", "small"))
+    assert {t.device.type for t in p.parameters()} == {"meta"}
+    assert count_params(p) > 0
+
+
+def test_observe_gives_one_cache_per_layer(tiny):
+    policy, obs, kv = tiny
+    s = policy.spec
+    assert kv.layers == s.vlm.layers
+    for k, v in zip(kv.keys, kv.values):
+        assert k.shape == (1, s.vlm.kv_heads, s.prefix_tokens, s.vlm.head_dim)
+        assert v.shape == k.shape
+    assert torch.isfinite(torch.stack([k.float().abs().sum() for k in kv.keys])).all()
+
+
+def test_expert_layer_l_reads_cache_layer_l_and_leaves_it_alone(tiny):
+    policy, obs, kv = tiny
+    reads = []
+
+    class Spy(PrefixKV):
+        def update(self, k, v, layer_idx, *a, **kw):
+            reads.append(layer_idx)
+            return super().update(k, v, layer_idx, *a, **kw)
+
+    spy = Spy(kv.keys, kv.values, kv.next_position)
+    lengths = [k.shape[-2] for k in kv.keys]
+    out = policy.velocity(policy.initial_noise(), torch.zeros(1), spy)
+    assert out.shape == (1, policy.spec.chunk, policy.spec.action_dim)
+    joint = [i for i in range(policy.spec.expert.layers)
+             if policy.spec.cross_attn_every <= 0 or i % policy.spec.cross_attn_every == 0]
+    assert reads == joint
+    assert [k.shape[-2] for k in kv.keys] == lengths
+
+
+def test_expert_output_depends_on_the_cache(tiny):
+    policy, obs, kv = tiny
+    x = policy.initial_noise()
+    a = policy.velocity(x, torch.zeros(1), kv)
+    other = PrefixKV([k + 1.0 for k in kv.keys], kv.values, kv.next_position)
+    b = policy.velocity(x, torch.zeros(1), other)
+    assert not torch.allclose(a, b)
+
+
+def test_chunk_generation_takes_denoise_steps_expert_calls(tiny, monkeypatch):
+    policy, obs, kv = tiny
+    calls = []
+    real = policy.velocity
+    monkeypatch.setattr(policy, "velocity", lambda x, t, kv: calls.append(x.shape) or real(x, t, kv))
+    chunk = policy.generate_chunk(kv)
+    assert chunk.shape == (1, policy.spec.chunk, policy.spec.action_dim)
+    assert calls == [(1, policy.spec.chunk, policy.spec.action_dim)] * policy.spec.denoise_steps
+
+
+def test_afm_one_action_per_step_with_additive_state(tiny):
+    policy, obs, kv = tiny
+    d = policy.spec.action_dim
+    norm = OffsetFreeNormalizer(torch.full((d,), -2.0), torch.full((d,), 3.0))
+    state = torch.randn(1, d)
+    prev = state
+    steps = list(policy.afm_actions(kv, state, norm))
+    assert len(steps) == policy.spec.chunk
+    for action, nxt in steps:
+        assert action.shape == (1, d)
+        assert torch.allclose(nxt, prev + action, atol=1e-5)
+        prev = nxt
+    assert not torch.allclose(steps[0][0], steps[1][0])
+
+
+def test_afm_step_action_is_velocity_times_dt(tiny):
+    policy, obs, kv = tiny
+    x = policy.initial_noise(tokens=1)
+    v = policy.velocity(x, torch.zeros(1), kv)
+    a, nxt = policy.afm_step(x, 0.0, kv)
+    assert torch.allclose(a, v / policy.spec.chunk, atol=1e-6)
+    assert torch.allclose(nxt, x + a)
+
+
+def test_offset_free_normalisation_is_shared_and_linear():
+    q_min, q_max = torch.tensor([-1.0, 0.0, 2.0]), torch.tensor([1.0, 4.0, 3.0])
+    n = OffsetFreeNormalizer(q_min, q_max)
+    x, a = torch.tensor([0.5, 1.0, 2.5]), torch.tensor([0.1, -0.2, 0.05])
+    assert torch.allclose(n.normalize(a), a / (q_max - q_min))
+    assert torch.allclose(n.normalize(x + a), n.normalize(x) + n.normalize(a))
+    assert torch.allclose(n.unnormalize(n.normalize(x)), x)
+    with pytest.raises(ValueError):
+        OffsetFreeNormalizer(q_max, q_min)
+
+
+def test_guided_step_without_weights_is_a_plain_step(tiny):
+    policy, obs, kv = tiny
+    x = policy.initial_noise()
+    prev = policy.generate_chunk(kv, policy.initial_noise(5))
+    zero = torch.zeros(policy.spec.chunk)
+    assert torch.allclose(policy.guided_step(x, 0.3, kv, prev, zero), policy.chunk_step(x, 0.3, kv), atol=1e-5)
+    w = rtc_prefix_weights(policy.spec.chunk, frozen=1, overlap=3)
+    guided = policy.guided_step(x, 0.3, kv, prev, w)
+    assert not torch.allclose(guided, policy.chunk_step(x, 0.3, kv), atol=1e-5)
+
+
+def test_rtc_prefix_weights_shape():
+    w = rtc_prefix_weights(10, frozen=2, overlap=6)
+    assert w.shape == (10,)
+    assert torch.all(w[:2] == 1) and torch.all(w[6:] == 0)
+    assert torch.all(w[2:6] > 0) and torch.all(w[2:6] < 1) and torch.all(torch.diff(w[2:6]) < 0)
+
+
+def test_predictor_output_shape_and_norm(tiny):
+    policy, obs, kv = tiny
+    ps = policy.spec.predictor
+    delta, norm = policy.saliency(obs.frames[0], torch.randn(1, ps.action_dim))
+    assert delta.shape == (1, ps.tokens, ps.in_dim)
+    assert norm.shape == (1,)
+    assert float(norm) == pytest.approx(float(torch.sqrt((delta.double() ** 2).sum())), rel=1e-5)
+    assert float(norm) > 0
+    emb = policy.embed_images(policy.preprocess(obs.frames[:1]))
+    assert emb.shape == (1, ps.tokens, ps.in_dim)
+
+
+def test_untrained_predictor_predicts_no_change():
+    p = SaliencyPredictor(spec("pi05", "tiny").predictor)
+    ps = p.spec
+    delta = p(torch.randn(2, ps.tokens, ps.in_dim), torch.randn(2, ps.action_dim))
+    assert delta.shape == (2, ps.tokens, ps.in_dim)
+    assert torch.all(saliency_norm(delta) == 0)
+
+
+def test_predictor_depends_on_pending_actions(tiny):
+    policy, obs, kv = tiny
+    a = torch.zeros(1, policy.spec.predictor.action_dim)
+    _, n0 = policy.saliency(obs.frames[0], a)
+    _, n1 = policy.saliency(obs.frames[0], a + 3.0)
+    assert float(n0) != float(n1)
+
+
+def test_random_weights_are_finite_and_seeded():
+    a = build("pi05", "tiny", "cpu", "fp32", seed=3)
+    b = build("pi05", "tiny", "cpu", "fp32", seed=3)
+    c = build("pi05", "tiny", "cpu", "fp32", seed=4)
+    pa, pb, pc = (torch.cat([p.flatten() for p in m.parameters()]) for m in (a, b, c))
+    assert torch.isfinite(pa).all()
+    assert torch.equal(pa, pb) and not torch.equal(pa, pc)
+
+
+def test_bf16_build_runs(tiny):
+    policy = build("pi05", "tiny", "cpu", "bf16")
+    assert policy.dtype == torch.bfloat16
+    kv = policy.observe(policy.example_observation())
+    assert kv.keys[0].dtype == torch.bfloat16
+    assert torch.isfinite(policy.generate_chunk(kv).float()).all()
