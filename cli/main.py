@@ -24,6 +24,7 @@ app = typer.Typer(
 # Command modules register themselves on `app` when imported.
 from . import simulate_cmd  # noqa: E402,F401
 from . import profile_cmd  # noqa: E402,F401
+from . import report_cmd  # noqa: E402,F401
 
 
 def main() -> None:

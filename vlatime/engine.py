@@ -29,6 +29,7 @@ from typing import Callable, Iterable, Optional
 import numpy as np
 import simpy
 
+from .distributions import Constant
 from .events import EXECUTE, GENERATE, OBSERVE, PREDICTOR, TRANSPORT, EventLog
 from .profile import STAGES, Profile
 
@@ -279,13 +280,9 @@ class Engine:
             dist = getattr(st, name)
             if name == "expert_step_chunk":
                 dist = st.chunk_step()
-            elif name == "guided_step" and dist is None:
-                dist = None
-            if name == "transport" and transport_ms is not None:
-                from .distributions import Constant
-
+            elif name == "transport" and transport_ms is not None:
                 dist = Constant(value_ms=transport_ms)
-            if dist is not None:
+            if dist is not None:  # guided_step is optional
                 self.draw[name] = dist.stream(np.random.default_rng(ss)).__next__
         self.denoise_steps = st.denoise_steps
         self.accelerator = Accelerator(self.env, self.log, profile.accelerator_concurrent, detailed)

@@ -112,14 +112,10 @@ def resolve_params(name: str, overrides: Optional[Mapping[str, Any]] = None):
     except ValidationError as e:
         err = e.errors()[0]
         msg = err["msg"].removeprefix("Value error, ")
-        loc = ".".join(str(x) for x in err["loc"])
-        if loc:
-            return _raise(f"invalid parameter {loc}={overrides.get(err['loc'][0])!r} for {name!r}: {msg}")
-        _raise(f"invalid parameters for {name!r}: {msg}")
-
-
-def _raise(msg: str):
-    raise VlatimeError(msg)
+        if err["loc"]:
+            key = err["loc"][0]
+            raise VlatimeError(f"invalid parameter {key}={overrides.get(key)!r} for {name!r}: {msg}") from None
+        raise VlatimeError(f"invalid parameters for {name!r}: {msg}") from None
 
 
 def simulate(

@@ -8,7 +8,7 @@ so a notebook can use them without the CLI. Runs must be simulated with
 from .bars import metric_bars, speedup_bars
 from .chart import FORMATS, Chart, check_format
 from .distributions import idle_gap_cdf, staleness_hist
-from .timeline import timeline, timelines
+from .timeline import plot_timeline, timeline, timelines
 
 __all__ = [
     "Chart",
@@ -16,6 +16,7 @@ __all__ = [
     "check_format",
     "timeline",
     "timelines",
+    "plot_timeline",
     "metric_bars",
     "speedup_bars",
     "idle_gap_cdf",

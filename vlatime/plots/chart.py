@@ -64,22 +64,33 @@ class Chart:
         """A copy of the table the chart was drawn from."""
         return self.data.copy()
 
-    def render(self, fmt: str = "png", dpi: int = DPI) -> bytes:
-        """The chart as file bytes in `fmt` (png, svg or pdf)."""
+    def render(self, fmt: str = "png", dpi: int = DPI, compact: bool = False) -> bytes:
+        """The chart as file bytes in `fmt` (png, svg or pdf).
+
+        `compact` stores a PNG with a 128-colour palette: a third of the size,
+        indistinguishable for flat-coloured charts (reports use it to stay small).
+        """
         import matplotlib
 
         buf = io.BytesIO()
         with matplotlib.rc_context({"svg.hashsalt": "vlatime"}):
             self.figure.savefig(buf, format=fmt, dpi=dpi, metadata=_METADATA.get(fmt))
+        if compact and fmt == "png":
+            from PIL import Image
+
+            im = Image.open(io.BytesIO(buf.getvalue())).convert("RGB")
+            q = im.quantize(colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+            buf = io.BytesIO()
+            q.save(buf, format="PNG", optimize=True)
         return buf.getvalue()
 
-    def save(self, path: str | os.PathLike, dpi: int = DPI) -> Path:
+    def save(self, path: str | os.PathLike, dpi: int = DPI, compact: bool = False) -> Path:
         """Write the chart to `path`; the format comes from the extension (.png, .svg, .pdf).
 
         The file appears whole or not at all (temporary file, then rename).
         """
         fmt = check_format(path)
-        return write_bytes(path, self.render(fmt, dpi))
+        return write_bytes(path, self.render(fmt, dpi, compact))
 
     def _repr_png_(self) -> bytes:  # Jupyter shows the chart inline
         return self.render("png")

@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from ..errors import VlatimeError
 from . import data as D
 from .chart import Chart, new_figure
-from .style import BASE_FONT, HALT_COLOUR, PROFILE_COLOURS, STAGE_COLOURS
+from .style import BASE_FONT, HALT_COLOUR, SERIES_COLOURS, STAGE_COLOURS
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulate import SimResult
@@ -54,7 +54,10 @@ def idle_gap_cdf(results: Union["SimResult", Sequence["SimResult"]]) -> Chart:
     single = len(runs) == 1
     for i, r in enumerate(runs):
         g = np.sort(D.idle_gaps(r))
-        colour = HALT_COLOUR if single else PROFILE_COLOURS[i % len(PROFILE_COLOURS)]
+        colour = HALT_COLOUR if single else SERIES_COLOURS[i % len(SERIES_COLOURS)]
+        # Constant profiles give identical steps for several pipelines; dashes
+        # of different patterns keep overlapping curves visible.
+        dash = "-" if single else ("-", "--", "-.", ":")[i % 4]
         frames.append(
             pd.DataFrame(
                 {"pipeline": r.label, "profile": r.profile, "idle_gap_ms": g, "cdf": np.arange(1, g.size + 1) / max(g.size, 1)}
@@ -62,11 +65,12 @@ def idle_gap_cdf(results: Union["SimResult", Sequence["SimResult"]]) -> Chart:
         )
         if g.size == 0:
             continue
-        # Start the curve at (0, 0) so a single constant halt reads as a step.
-        xs = np.concatenate([[0.0], g])
+        # Start at (shortest gap, 0) so a single constant halt reads as a step,
+        # without a line along the x axis that would hide the other curves.
+        xs = np.concatenate([[g[0]], g])
         ys = np.concatenate([[0.0], np.arange(1, g.size + 1) / g.size])
         label = r.label if not single else f"{g.size} halts over {r.metrics.actions} actions"
-        ax.step(xs, ys, where="post", color=colour, linewidth=1.6, label=label)
+        ax.step(xs, ys, where="post", color=colour, linestyle=dash, linewidth=1.6, label=label)
         if single:
             p50, p95 = np.percentile(g, [50, 95])
             ax.axvline(p50, color="#555555", linestyle="--", linewidth=0.9, label=f"p50 = {p50:.1f} ms")
@@ -96,8 +100,13 @@ def _bins(x: np.ndarray, integer: bool) -> np.ndarray:
     if hi - lo < 1e-9:  # one value: one bar around it
         w = max(1.0, abs(lo) * 0.02)
         return np.array([lo - w, lo + w])
-    edges = np.histogram_bin_edges(x, bins="auto")
-    return edges if edges.size - 1 <= _MAX_BINS else np.linspace(lo, hi, _MAX_BINS + 1)
+    # Freedman-Diaconis bin width, bounded: numpy's "auto" asks for trillions
+    # of bins when nearly all values are equal (a tiny IQR), as on a constant profile.
+    q75, q25 = np.percentile(x, [75, 25])
+    fd = 2.0 * (q75 - q25) / max(x.size, 1) ** (1 / 3)
+    sturges = int(np.ceil(np.log2(max(x.size, 1)) + 1))
+    nb = _MAX_BINS if fd <= 0 else int(np.clip(np.ceil((hi - lo) / fd), sturges, _MAX_BINS))
+    return np.linspace(lo, hi, nb + 1)
 
 
 def staleness_hist(result: "SimResult") -> Chart:
@@ -125,7 +134,9 @@ def staleness_hist(result: "SimResult") -> Chart:
         ax.set_ylabel("executed actions", fontsize=BASE_FONT)
         ax.legend(fontsize=BASE_FONT - 0.5, frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
         # Keep the mean and p95 lines off the frame when they sit at the extremes.
-        ax.margins(x=0.05)
+        lo, hi = float(x.min()), float(x.max())
+        pad = max(hi - lo, 1.0) * 0.06
+        ax.set_xlim(lo - pad - (0.5 if integer else 0.0), hi + pad + (0.5 if integer else 0.0))
         _style(ax)
         if integer:
             ax.xaxis.get_major_locator().set_params(integer=True)

@@ -45,6 +45,12 @@ BAR_EDGE = dict(edgecolor="white", linewidth=0.6)
 #: Consistent colours for profiles compared side by side.
 PROFILE_COLOURS = ("#4C72B0", "#DD8452", "#55A868", "#C44E52", "#8172B3", "#937860", "#DA8BC3", "#8C8C8C")
 
+#: Colours for many series on one chart (matplotlib's tab10, then black).
+SERIES_COLOURS = (
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
+    "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf", "#000000",
+)
+
 BASE_FONT = 9
 DPI = 110
 
