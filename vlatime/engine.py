@@ -316,6 +316,15 @@ class Engine:
         n = self.denoise_steps if steps is None else steps
         return self.accelerator.run(GENERATE, [draw() for _ in range(n)], cycle, obs)
 
+    def infer_chunk(self, obs: int, cycle: int, steps: int, step: str = "expert_step_chunk"):
+        """One chunk inference as a robot client sees it (a process step): the
+        observation travels to the server, observe and chunk generation run on
+        the accelerator, the chunk travels back."""
+        yield from self.send(cycle, obs)
+        yield from self.observe(obs, cycle)
+        yield from self.generate_chunk(obs, cycle, step=step, steps=steps)
+        yield from self.send(cycle, obs)
+
     def run(self, until_event: simpy.Event) -> None:
         self.env.process(self.robot.run())
         self.env.run(until=until_event)

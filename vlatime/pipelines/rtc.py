@@ -109,10 +109,7 @@ class RealTimeChunking(Pipeline):
         self._cycle += 1
         obs = eng.new_obs()
         capture = env.now
-        yield from eng.send(k, obs)
-        yield from eng.observe(obs, k)
-        yield from eng.generate_chunk(obs, k, step=self._step, steps=self._steps)
-        yield from eng.send(k, obs)
+        yield from eng.infer_chunk(obs, k, self._steps, self._step)
         self._latencies.append(env.now - capture)
         done = robot.started - boundary  # frozen actions already under way or finished
         now = env.now

@@ -63,10 +63,7 @@ class SmolVLAAsync(Pipeline):
         obs = eng.new_obs()
         capture = env.now
         t_obs = robot.started - 1  # latest executed timestep
-        yield from eng.send(obs, obs)
-        yield from eng.observe(obs, obs)
-        yield from eng.generate_chunk(obs, obs, steps=self._steps)
-        yield from eng.send(obs, obs)
+        yield from eng.infer_chunk(obs, obs, self._steps)
         latest = robot.started - 1
         old = {a.step: a for a in robot.queue}
         w = self._w_old

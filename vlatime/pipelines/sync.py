@@ -60,10 +60,7 @@ class Sync(Pipeline):
                 yield robot.when_finished(k * h - 1)
             obs = eng.new_obs()
             capture = env.now
-            yield from eng.send(k, obs)
-            yield from eng.observe(obs, k)
-            yield from eng.generate_chunk(obs, k, steps=steps)
-            yield from eng.send(k, obs)
+            yield from eng.infer_chunk(obs, k, steps)
             now = env.now
             robot.extend([Action(obs, now, capture) for _ in range(h)])
             k += 1

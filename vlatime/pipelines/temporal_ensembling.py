@@ -50,10 +50,7 @@ class TemporalEnsembling(Pipeline):
                 yield robot.when_finished(k - 1)
             obs = eng.new_obs()
             capture = env.now
-            yield from eng.send(k, obs)
-            yield from eng.observe(obs, k)
-            yield from eng.generate_chunk(obs, k, steps=steps)
-            yield from eng.send(k, obs)
+            yield from eng.infer_chunk(obs, k, steps)
             captures.append(capture)
             # captures[0] is the oldest chunk still predicting this timestep: weight exp(0).
             w = weights[: len(captures)]

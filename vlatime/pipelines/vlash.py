@@ -51,10 +51,7 @@ class VLASH(Pipeline):
                 yield robot.when_finished(first + chunk - overlap - 1)
             obs = eng.new_obs()
             capture = env.now
-            yield from eng.send(k, obs)
-            yield from eng.observe(obs, k)
-            yield from eng.generate_chunk(obs, k, steps=steps)
-            yield from eng.send(k, obs)
+            yield from eng.infer_chunk(obs, k, steps)
             first = robot.started
             now = env.now
             robot.replace([Action(obs, now, capture) for _ in range(chunk)])
