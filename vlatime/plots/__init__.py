@@ -8,7 +8,7 @@ so a notebook can use them without the CLI. Runs must be simulated with
 from .bars import metric_bars, speedup_bars
 from .chart import FORMATS, Chart, check_format
 from .distributions import idle_gap_cdf, staleness_hist
-from .timeline import plot_timeline, timeline, timelines
+from .breakdown import plot_timeline, timeline, timelines
 
 __all__ = [
     "Chart",

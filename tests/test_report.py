@@ -1,0 +1,152 @@
+"""`build_report()` and `vlatime report`: the folder, its links, its data, and failure without debris."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+
+from conftest import assert_one_line_error  # noqa: E402
+from vlatime import plots  # noqa: E402
+from vlatime.errors import VlatimeError  # noqa: E402
+from vlatime.report import build_report, select_pipelines, slug  # noqa: E402
+from vlatime.simulate import simulate  # noqa: E402
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("r") / "small"
+    return build_report([None], "sync,afm+aeo", out, actions=300, seed=1, log_actions=40)
+
+
+def test_folder_has_every_chart_table_and_data_file(report):
+    out = report.out
+    prof = "paper-a800-pi05"
+    labels = ["sync", "sync (h=10)", "afm+aeo"]
+    expected = ["index.md", "index.html", "report.json", "metrics.csv", "metrics.parquet", "spans.parquet"]
+    expected += [f"{prof}/{n}.png" for n in ("bars", "runtime-breakdown", "timelines", "idle-gaps")]
+    for lb in labels:
+        s = slug(lb)
+        expected += [f"{prof}/timeline-{s}.png", f"{prof}/idle-gaps-{s}.png", f"{prof}/staleness-{s}.png",
+                     f"{prof}/traces/{s}.json"]
+    for f in expected:
+        p = out / f
+        assert p.is_file() and p.stat().st_size > 0, f
+        if f.endswith(".png"):
+            assert p.read_bytes().startswith(PNG), f
+    assert sorted(expected) == sorted(report.files) == sorted(json.loads((out / "report.json").read_text())["files"])
+    # The folder holds exactly what report.files says, nothing left over.
+    on_disk = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
+    assert on_disk == sorted(report.files)
+
+
+def test_index_links_resolve_and_tables_are_there(report):
+    md = (report.out / "index.md").read_text()
+    html = (report.out / "index.html").read_text()
+    md_links = re.findall(r"\]\(([^)]+)\)", md)
+    html_links = re.findall(r'(?:src|href)="([^"]+)"', html)
+    for link in md_links + html_links:
+        if link.startswith("http"):
+            continue
+        assert not link.startswith("/") and (report.out / link).is_file(), link
+    pngs = [f for f in report.files if f.endswith(".png")]
+    assert sorted(set(x for x in md_links if x.endswith(".png"))) == sorted(pngs)
+    assert html.count("<img ") == len(pngs) and "<table" in html
+    assert "| afm+aeo |" in md and "constant latencies" in md
+
+
+def test_metrics_and_spans_read_back(report):
+    m = pd.read_csv(report.out / "metrics.csv")
+    mp = pd.read_parquet(report.out / "metrics.parquet")
+    assert list(m["pipeline"]) == list(mp["pipeline"]) == ["sync", "sync (h=10)", "afm+aeo"]
+    assert {"profile", "T_action_ms", "T_action_speedup", "T_halt_ms", "closed_T_action_ms", "idle_gap_ms_p95",
+            "staleness_ms_mean", "seed"} <= set(m.columns)
+    direct = simulate("afm+aeo", actions=300, seed=1)
+    row = m[m.pipeline == "afm+aeo"].iloc[0]
+    assert row["T_action_ms"] == pytest.approx(direct.metrics.T_action_ms)
+    assert row["T_halt_ms"] == pytest.approx(direct.metrics.T_halt_ms)
+    spans = pd.read_parquet(report.out / "spans.parquet")
+    assert {"profile", "pipeline", "stage", "start_ms", "end_ms", "cycle", "action", "obs", "resource"} <= set(spans.columns)
+    ex = spans[spans.stage == "execute"]
+    # Bounded: the first 40 actions of each run.
+    assert ex.groupby("pipeline", observed=True)["action"].max().max() == 39
+    trace = json.loads((report.out / "paper-a800-pi05" / "traces" / "afm-aeo.json").read_text())
+    assert sum(e["name"] == "execute" for e in trace["traceEvents"] if e["ph"] == "X") == 40
+
+
+def test_two_profiles_side_by_side(tmp_path, make_profile):
+    slow = make_profile(observe=400, step=120, execute=50, predictor=30).model_copy(update={"name": "slow-cpu"})
+    path = tmp_path / "slow.json"
+    slow.save(path)
+    rep = build_report([None, path], ["afm", "afm+neo"], tmp_path / "cmp", actions=200, log_actions=20)
+    assert rep.comparison is not None
+    assert list(rep.comparison.columns) == [
+        "pipeline",
+        "paper-a800-pi05: T_action (ms)",
+        "paper-a800-pi05: T_halt (ms)",
+        "slow-cpu: T_action (ms)",
+        "slow-cpu: T_halt (ms)",
+    ]
+    assert (rep.out / "speedups.png").read_bytes().startswith(PNG)
+    assert (rep.out / "slow-cpu" / "timeline-afm-neo.png").is_file()
+    assert set(pd.read_csv(rep.out / "metrics.csv")["profile"]) == {"paper-a800-pi05", "slow-cpu"}
+    assert "Profiles side by side" in (rep.out / "index.md").read_text()
+
+
+def test_interrupted_report_leaves_nothing(tmp_path, monkeypatch):
+    def boom(*a, **k):
+        raise RuntimeError("chart failed")
+
+    monkeypatch.setattr(plots, "staleness_hist", boom)
+    with pytest.raises(RuntimeError, match="chart failed"):
+        build_report([None], "afm", tmp_path / "r", actions=100)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupted_report_keeps_the_previous_one(tmp_path, monkeypatch):
+    out = tmp_path / "r"
+    build_report([None], "afm", out, actions=100, log_actions=10)
+    before = (out / "index.md").read_text()
+    monkeypatch.setattr(plots, "timeline", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt()))
+    with pytest.raises(KeyboardInterrupt):
+        build_report([None], "afm,afm+neo", out, actions=100)
+    assert (out / "index.md").read_text() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def test_refuses_to_replace_a_folder_that_is_not_a_report(tmp_path):
+    (tmp_path / "keep.txt").write_text("mine")
+    with pytest.raises(VlatimeError, match="refusing to replace"):
+        build_report([None], "afm", tmp_path, actions=50)
+    assert (tmp_path / "keep.txt").read_text() == "mine"
+
+
+def test_pipeline_selection():
+    assert select_pipelines("all")[0] == ("sync", {"h": 5}) and len(select_pipelines("all")) == 11
+    assert select_pipelines("sync") == [("sync", {"h": 5}), ("sync", {"h": 10})]
+    assert select_pipelines(["afm+aeo", "afm"]) == [("afm+aeo", {}), ("afm", {})]
+    for bad, msg in (("afm,nope", "unknown pipeline 'nope'"), ("", "no pipeline"), ("all,afm", "cannot be combined")):
+        with pytest.raises(VlatimeError, match=msg):
+            select_pipelines(bad)
+
+
+def test_cli_report_and_its_errors(run_cli, tmp_path):
+    out = tmp_path / "cli-report"
+    res = run_cli("report", "--pipelines", "afm", "--out", out, "-n", "100", "--log-actions", "10")
+    assert res.code == 0, res.err
+    assert f"wrote {out}/" in res.out and (out / "index.html").is_file()
+    assert_one_line_error(run_cli("report", "--pipelines", "afm,warp", "--out", tmp_path / "x"), "unknown pipeline 'warp'")
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    assert_one_line_error(run_cli("report", "--pipelines", "afm", "--out", blocker / "r"), "not a folder")
+    assert_one_line_error(run_cli("report", "--pipelines", "afm", "--out", blocker), "not a folder")
+    assert_one_line_error(run_cli("report", "--profile", tmp_path / "missing.json", "--out", tmp_path / "y"))
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
