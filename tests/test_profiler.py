@@ -51,7 +51,7 @@ def _one_line_error(r: subprocess.CompletedProcess, *words: str) -> None:
         (["--model", "pi05", "--threads", "0"], ["threads"]),
         (["--model", "pi05", "--format", "xml", "--describe"], ["format"]),
         (["--model", "pi7", "--describe"], ["model"]),
-        (["--model", "pi05", "--stages", "transport"], ["transport"]),
+        (["--model", "pi05", "--stages", "denoise_steps"], ["denoise_steps"]),
         (["--model", "pi05", "--samples", "many"], ["samples"]),
     ],
 )
@@ -77,6 +77,16 @@ def test_missing_robosuite_for_env_lift_is_refused():
     _one_line_error(r, "robosuite", "env")
 
 
+def test_missing_openpi_client_for_transport_is_refused():
+    pytest.importorskip("torch")
+    prelude = (
+        "import importlib.util as u\n_f = u.find_spec\n"
+        "u.find_spec = lambda n, *a, **k: None if n.split('.')[0] == 'openpi_client' else _f(n, *a, **k)"
+    )
+    r = _cli("profile", "--model", "pi05", "--preset", "tiny", "--stages", "observe,transport", prelude=prelude)
+    _one_line_error(r, "openpi-client", "transport")
+
+
 def test_simulate_never_imports_torch():
     code = "import sys, cli.main, vlatime.profiler, vlatime.components; print('torch' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
@@ -86,10 +96,11 @@ def test_simulate_never_imports_torch():
 
 def test_request_defaults_and_default_path():
     pytest.importorskip("torch")
+    from vlatime.components.transport import openpi_client_available
     from vlatime.profiler import MEASURED_STAGES, request
 
     req = request("smolvla", "small", device="cpu")
-    assert req.stages == MEASURED_STAGES
+    assert req.stages == tuple(s for s in MEASURED_STAGES if s != "transport" or openpi_client_available())
     assert req.output_path == Path("profiles") / "smolvla-small-cpu.json"
     assert request("pi05", device="auto").device in ("cpu", "cuda")
     sub = request("pi05", stages="predictor, observe")
@@ -143,7 +154,15 @@ def test_profile_round_trips_through_the_loader(tiny_profile):
         assert len(loaded.warmup_samples[stage]) == 2
         assert all(x > 0 for x in loaded.raw_samples[stage])
     assert loaded.stages.denoise_steps == 3
-    assert loaded.stages.transport.mean() == 0.0
+    from vlatime.components.transport import openpi_client_available
+
+    if openpi_client_available():
+        # Half a loopback round trip: real, and well under a millisecond-scale bound.
+        assert len(loaded.raw_samples["transport"]) == 4
+        assert 0 < loaded.stages.transport.mean() < 50.0
+        assert "openpi-client" in loaded.source.notes
+    else:
+        assert loaded.stages.transport.mean() == 0.0
     # No simulator: execute is one control period.
     assert loaded.stages.execute.mean() == pytest.approx(50.0)
     assert loaded.control_period_ms == pytest.approx(50.0)
@@ -153,6 +172,7 @@ def test_profile_round_trips_through_the_loader(tiny_profile):
         loaded.model.components["vlm"]["params"] + loaded.model.components["expert"]["params"]
     assert loaded.model.tokens["prefix"] == loaded.model.components["vlm"]["tokens"]
     assert "transport" in loaded.source.notes
+    assert "CPU cores kept busy" in loaded.source.notes
     # Nothing left behind but the profile itself (atomic write).
     assert [p.name for p in path.parent.iterdir()] == [path.name]
 

@@ -35,13 +35,19 @@ DEVICES = ("auto", "cpu", "cuda")
 DTYPE_NAMES = ("bf16", "fp32")
 ENVS = ("lift", "none")
 
-MEASURED_STAGES = ("observe", "expert_step", "expert_step_chunk", "guided_step", "predictor", "execute")
+MEASURED_STAGES = ("observe", "expert_step", "expert_step_chunk", "guided_step", "predictor", "execute", "transport")
 """Stages the profiler can time. `denoise_steps` is a count taken from the
-model's configuration; `transport` is not measured (see `TRANSPORT_NOTE`)."""
+model's configuration. `transport` needs openpi-client (the `transport` extra)."""
 
 TRANSPORT_NOTE = (
-    "transport is not measured here: constant 0 ms (policy and robot share one process); "
-    "set it from a network measurement for a remote server."
+    "transport is not measured (openpi-client not installed or not requested): constant 0 ms, "
+    "as when policy and robot share one process; set it from a network measurement for a remote server."
+)
+TRANSPORT_MEASURED_NOTE = (
+    "transport: half the round trip of one LIBERO-style observation (two 224x224 uint8 images, state, prompt) "
+    "sent with openpi-client's WebsocketClientPolicy (msgpack-numpy over a websocket) to a policy-server process "
+    "on 127.0.0.1 that answers with a {chunk}x7 action chunk at once; no policy compute and no real network "
+    "included (add a remote link's latency on top)."
 )
 
 EXTRA_SAMPLES = ("execute_with_cameras",)
@@ -120,16 +126,21 @@ def request(
         raise VlatimeError(f"--warmup must be at least 0, got {warmup}")
     if threads is not None and threads < 1:
         raise VlatimeError(f"--threads must be at least 1, got {threads}")
+    from .components.transport import openpi_client_available
+
     if stages is None:
-        chosen = MEASURED_STAGES
+        chosen = tuple(st for st in MEASURED_STAGES if st != "transport" or openpi_client_available())
     else:
         names = [s.strip() for s in (stages.split(",") if isinstance(stages, str) else stages) if s.strip()]
         if not names:
             raise VlatimeError("--stages is empty")
         for s in names:
-            if s in ("denoise_steps", "transport"):
-                raise VlatimeError(f"stage {s!r} is not timed ({'a count from the model' if s == 'denoise_steps' else TRANSPORT_NOTE})")
+            if s == "denoise_steps":
+                raise VlatimeError("stage 'denoise_steps' is not timed: it is a count from the model's configuration")
             one_of("stage", s, MEASURED_STAGES)
+        if "transport" in names and not openpi_client_available():
+            raise VlatimeError("stage 'transport' needs openpi-client; install the 'transport' extra: "
+                               "pip install 'vlatime[transport]'")
         chosen = tuple(s for s in MEASURED_STAGES if s in names)
     _need("torch", "profile")
     _need("transformers", "profile")
@@ -155,6 +166,15 @@ class StageTiming:
 
     warmup_ms: list[float] = field(default_factory=list)
     samples_ms: list[float] = field(default_factory=list)
+    cpu_s: float = 0.0
+    """CPU time this process used over the timed samples (all threads)."""
+    wall_s: float = 0.0
+
+    @property
+    def cpu_per_wall(self) -> float:
+        """Cores this process kept busy while timing: near the thread count on an
+        otherwise idle CPU, lower when other processes took cores away."""
+        return self.cpu_s / self.wall_s if self.wall_s > 0 else 0.0
 
 
 class Timer:
@@ -189,7 +209,11 @@ def time_stage(
     for i in range(warmup + samples):
         if setup is not None:
             setup()
+        c0 = time.process_time()
         ms = timer.ms(run)
+        if i >= warmup:
+            out.cpu_s += time.process_time() - c0
+            out.wall_s += ms / 1e3
         (out.warmup_ms if i < warmup else out.samples_ms).append(ms)
         if tick is not None:
             tick()
@@ -274,8 +298,13 @@ class _Progress:
             self._p.console.print(text)
 
 
-def measure(req: ProfileRequest, progress: bool = True) -> Profile:
-    """Build the policy (and the simulator if `env=lift`), time each requested stage, return the profile."""
+def measure(req: ProfileRequest, progress: bool = True, policy=None) -> Profile:
+    """Build the policy (and the simulator if `env=lift`), time each requested stage, return the profile.
+
+    `policy` reuses an already built policy of the requested model and preset
+    (benchmarks compare the profiler with other timing loops on the very same
+    weights); its build time is then not in the notes.
+    """
     import torch
 
     from .components import build, describe
@@ -293,10 +322,12 @@ def measure(req: ProfileRequest, progress: bool = True) -> Profile:
     load_before = _loadavg()
     with _Progress(progress) as bar:
         bar.note(f"building {req.model} {req.preset} ({req.dtype}, {req.device}) with random weights")
-        t0 = time.perf_counter()
-        policy = build(req.model, req.preset, req.device, req.dtype, seed=req.seed)
-        build_s = time.perf_counter() - t0
-        notes.append(f"built from configuration with random weights in {build_s:.1f} s")
+        if policy is None:
+            t0 = time.perf_counter()
+            policy = build(req.model, req.preset, req.device, req.dtype, seed=req.seed)
+            notes.append(f"built from configuration with random weights in {time.perf_counter() - t0:.1f} s")
+        elif policy.spec != s:
+            raise ValueError(f"the given policy is {policy.spec.model} {policy.spec.preset}, not {req.model} {req.preset}")
         sim = None
         if req.env == "lift":
             from .components.execution import LiftExecution
@@ -409,7 +440,27 @@ def measure(req: ProfileRequest, progress: bool = True) -> Profile:
                 "execute: no simulator (--env none): constant one control period (50 ms at 20 Hz), as on a real robot. "
                 "observe: synthetic 224x224 camera frames (no capture), preprocessing and the prefix pass."
             )
-        notes.append(TRANSPORT_NOTE)
+        if "transport" in req.stages:
+            from .components.transport import LoopbackTransport, libero_style_observation
+
+            link = LoopbackTransport(chunk=s.chunk, action_dim=7)
+            try:
+                def message() -> None:
+                    link.round_trip(libero_style_observation(frames["now"], robot_state().numpy()[0],
+                                                             "pick up the red cube and lift it"))
+
+                rt = time_stage(timer, message, req.samples, req.warmup, tick=bar.stage("transport (loopback)", n))
+            finally:
+                link.close()
+            # One-way: half of each round trip.
+            timings["transport"] = StageTiming([x / 2 for x in rt.warmup_ms], [x / 2 for x in rt.samples_ms],
+                                               rt.cpu_s, rt.wall_s)
+            notes.append(TRANSPORT_MEASURED_NOTE.format(chunk=s.chunk))
+        else:
+            notes.append(TRANSPORT_NOTE)
+        share = ", ".join(f"{k} {v.cpu_per_wall:.2f}" for k, v in timings.items())
+        notes.append(f"CPU cores kept busy while timing (process CPU-s / wall-s, {torch.get_num_threads()} threads): "
+                     f"{share}.")
         load_after = _loadavg()
         if load_before is not None and load_after is not None:
             # Other processes on the same cores slow every stage; this says whether they were there.
@@ -469,7 +520,7 @@ def _stages(denoise_steps: int, timings: dict[str, StageTiming], control_period_
         denoise_steps=denoise_steps,
         execute=dist("execute") or Constant(value_ms=control_period_ms),
         predictor=dist("predictor") or Constant(value_ms=0.0),
-        transport=Constant(value_ms=0.0),
+        transport=dist("transport") or Constant(value_ms=0.0),
         guided_step=dist("guided_step"),
     )
 
