@@ -107,7 +107,7 @@ def test_crowded_halt_labels_are_hidden_not_overlapped(make_profile):
     chart = plots.timeline(r)
     _check_labels_readable(chart)
     legend = " ".join(t.get_text() for t in chart.figure.legends[0].get_texts())
-    assert "hidden for lack of room" in legend
+    assert "too short to label" in legend
 
 
 def test_concurrent_accelerator_gets_a_lane_per_stage(make_profile):

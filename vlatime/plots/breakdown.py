@@ -22,6 +22,7 @@ from .chart import Chart, new_figure
 from .style import (
     BAR_EDGE,
     BASE_FONT,
+    DPI,
     HALT_COLOUR,
     HALT_STYLE,
     STAGE_COLOURS,
@@ -96,17 +97,24 @@ def _draw(ax: Axes, win: pd.DataFrame, until_ms: float, font: float, short: bool
                 list(zip(rows["start_ms"], rows["duration_ms"])), (-_BAR_H / 2, _BAR_H), zorder=1, **style
             )
             drawn.add(st)
+    # About one pixel of the saved image, in ms (the axes span ~80% of the figure).
+    px_ms = until_ms / (ax.figure.get_figwidth() * DPI * 0.8)
     for st in ("transport", *_ACCEL_ORDER, "execute"):
         rows = win[win["stage"] == st]
         if not len(rows):
             continue
         drawn.add(st)
+        widths = rows["duration_ms"].to_numpy()
+        # A 20 ms action on a 60 s axis would vanish (or be all white edge):
+        # draw every span at least 1.5 px wide, as trace viewers do, and drop
+        # the separating edges where spans are too narrow to carry them.
+        edge = BAR_EDGE if np.median(widths) > 4 * px_ms else dict(linewidth=0)
         ax.broken_barh(
-            list(zip(rows["start_ms"], rows["duration_ms"])),
+            list(zip(rows["start_ms"], np.maximum(widths, 1.5 * px_ms))),
             (lanes[st] - _BAR_H / 2, _BAR_H),
             facecolors=STAGE_COLOURS[st],
             zorder=2,
-            **BAR_EDGE,
+            **edge,
         )
     labels = []
     for r in win[win["stage"].isin(["halt", "start-up"])].itertuples(index=False):
@@ -153,7 +161,7 @@ def _declutter(fig: Figure, labels: list) -> int:
         last_x1 = -np.inf
         for t in sorted(ts, key=lambda t: t.get_position()[0]):
             bb = t.get_window_extent(renderer)
-            if bb.x1 > box.x1 or bb.x0 < box.x0 or bb.x0 < last_x1 + 3:
+            if bb.x1 > box.x1 or bb.x0 < box.x0 or bb.x0 < last_x1 + 8:
                 t.set_visible(False)
                 hidden += 1
                 continue
@@ -164,11 +172,13 @@ def _declutter(fig: Figure, labels: list) -> int:
 def _legend(fig: Figure, drawn: set[str], hidden: int) -> None:
     handles = [stage_patch(s) for s in ("observe", "generate", "predictor", "transport", "execute") if s in drawn]
     if "halt" in drawn:
-        note = f"; {hidden} label{'s' if hidden > 1 else ''} hidden for lack of room" if hidden else ""
-        handles.append(halt_patch("halt (robot idle)" + note))
+        note = f"; {hidden} too short to label" if hidden else ""
+        handles.append(halt_patch("halt (robot idle" + note + ")"))
     if "start-up" in drawn:
         handles.append(startup_patch())
-    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=BASE_FONT, frameon=False)
+    # Two rows once the entries would not fit the figure's width in one.
+    ncols = len(handles) if len(handles) <= 5 else -(-len(handles) // 2)
+    fig.legend(handles=handles, loc="outside lower center", ncols=ncols, fontsize=BASE_FONT, frameon=False)
 
 
 def _metrics_line(r: "SimResult") -> str:
