@@ -171,7 +171,7 @@ def test_profile_round_trips_through_the_loader(tiny_profile):
     assert loaded.model.params == loaded.model.components["vision"]["params"] + \
         loaded.model.components["vlm"]["params"] + loaded.model.components["expert"]["params"]
     assert loaded.model.tokens["prefix"] == loaded.model.components["vlm"]["tokens"]
-    assert "transport" in loaded.source.notes
+    assert "transport" in loaded.source.notes.lower()
     assert "CPU cores kept busy" in loaded.source.notes
     # Nothing left behind but the profile itself (atomic write).
     assert [p.name for p in path.parent.iterdir()] == [path.name]

@@ -40,11 +40,11 @@ MEASURED_STAGES = ("observe", "expert_step", "expert_step_chunk", "guided_step",
 model's configuration. `transport` needs openpi-client (the `transport` extra)."""
 
 TRANSPORT_NOTE = (
-    "transport is not measured (openpi-client not installed or not requested): constant 0 ms, "
+    "Transport is not measured (openpi-client not installed or not requested): constant 0 ms, "
     "as when policy and robot share one process; set it from a network measurement for a remote server."
 )
 TRANSPORT_MEASURED_NOTE = (
-    "transport: half the round trip of one LIBERO-style observation (two 224x224 uint8 images, state, prompt) "
+    "Transport: half the round trip of one LIBERO-style observation (two 224x224 uint8 images, state, prompt) "
     "sent with openpi-client's WebsocketClientPolicy (msgpack-numpy over a websocket) to a policy-server process "
     "on 127.0.0.1 that answers with a {chunk}x7 action chunk at once; no policy compute and no real network "
     "included (add a remote link's latency on top)."
@@ -325,7 +325,7 @@ def measure(req: ProfileRequest, progress: bool = True, policy=None) -> Profile:
         if policy is None:
             t0 = time.perf_counter()
             policy = build(req.model, req.preset, req.device, req.dtype, seed=req.seed)
-            notes.append(f"built from configuration with random weights in {time.perf_counter() - t0:.1f} s")
+            notes.append(f"Built from configuration with random weights in {time.perf_counter() - t0:.1f} s.")
         elif policy.spec != s:
             raise ValueError(f"the given policy is {policy.spec.model} {policy.spec.preset}, not {req.model} {req.preset}")
         sim = None
@@ -429,16 +429,16 @@ def measure(req: ProfileRequest, progress: bool = True, policy=None) -> Profile:
                     tick=bar.stage("env.step + cameras", n),
                 )
             notes.append(
-                f"execute: wall time of robosuite 1.5 Lift env.step (Panda, OSC_POSE via BASIC, control_freq 20) "
+                f"Execute: wall time of robosuite 1.5 Lift env.step (Panda, OSC_POSE via BASIC, control_freq 20) "
                 f"with rendering OFF; raw_samples.execute_with_cameras has env.step with both 224x224 cameras "
                 f"(agentview, robot0_eye_in_hand) rendered inside it (MUJOCO_GL={sim.renderer}). "
-                f"observe includes capturing both cameras (offscreen, MUJOCO_GL={sim.renderer}) and preprocessing."
+                f"Observe includes capturing both cameras (offscreen, MUJOCO_GL={sim.renderer}) and preprocessing."
             )
             sim.close()
         else:
             notes.append(
-                "execute: no simulator (--env none): constant one control period (50 ms at 20 Hz), as on a real robot. "
-                "observe: synthetic 224x224 camera frames (no capture), preprocessing and the prefix pass."
+                "Execute: no simulator (--env none): constant one control period (50 ms at 20 Hz), as on a real robot. "
+                "Observe: synthetic 224x224 camera frames (no capture), preprocessing and the prefix pass."
             )
         if "transport" in req.stages:
             from .components.transport import LoopbackTransport, libero_style_observation
