@@ -46,7 +46,7 @@ def bare_observe_ms(policy, obs: Observation, samples: int, warmup: int) -> list
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=6)
+    ap.add_argument("--rounds", type=int, default=15)
     ap.add_argument("--samples", type=int, default=20)
     ap.add_argument("--warmup", type=int, default=3)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "profiler_quality.json"))
@@ -58,7 +58,7 @@ def main() -> None:
     # The profiler's observe without a simulator: seed-0 frames at 224 x 224.
     obs = policy.example_observation(seed=0, frame_size=224)
     req = request("pi05", "small", device="cpu", dtype="bf16", samples=args.samples, warmup=args.warmup,
-                  stages="observe")
+                  stages="observe,expert_step")
 
     prof_ms: list[float] = []
     bare_ms: list[float] = []
@@ -73,6 +73,13 @@ def main() -> None:
         print(f"round {r}: profiler {rounds[-1]['profiler_median_ms']:.2f} ms, bare {rounds[-1]['bare_median_ms']:.2f} ms")
     pm, bm = statistics.median(prof_ms), statistics.median(bare_ms)
     rel = (pm - bm) / bm
+    # How much of that difference is sampling noise: a bootstrap of the two medians.
+    rng = np.random.default_rng(0)
+    pa, ba = np.asarray(prof_ms), np.asarray(bare_ms)
+    boot = [
+        np.median(rng.choice(pa, pa.size)) / np.median(rng.choice(ba, ba.size)) - 1.0 for _ in range(2000)
+    ]
+    lo, hi = (float(v) for v in np.percentile(boot, [2.5, 97.5]))
 
     full = measure(request("pi05", "small", device="cpu", dtype="bf16", samples=args.samples * 2,
                            warmup=args.warmup), progress=False, policy=policy)
@@ -93,10 +100,16 @@ def main() -> None:
             "bare_loop_median_ms": bm,
             "relative_difference": rel,
             "within_3_percent": abs(rel) <= 0.03,
+            "relative_difference_95ci": [lo, hi],
+            "cv_profiler": cv(prof_ms),
+            "cv_bare": cv(bare_ms),
             "samples_each": len(prof_ms),
             "rounds": rounds,
         },
         "cv_per_stage": spread,
+        "cv_note": "cv_per_stage comes from one profile of all stages on the policy the overhead rounds already "
+                   "warmed, so its warm-up figures are not a cold start; the committed profiles in profiles/ "
+                   "hold cold-start warm-ups",
         "profile_notes": full.source.notes,
         "machine": {"cpu": cpu_model(), "threads": torch.get_num_threads(), "cpus": os.cpu_count(),
                     "load_before": load0, "load_after": os.getloadavg()[0]},
@@ -104,7 +117,8 @@ def main() -> None:
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     write_text(args.out, json.dumps(result, indent=2) + "\n")
-    print(f"observe: profiler {pm:.2f} ms vs bare loop {bm:.2f} ms ({rel * 100:+.2f}%)")
+    print(f"observe: profiler {pm:.2f} ms vs bare loop {bm:.2f} ms ({rel * 100:+.2f}%, "
+          f"95% CI {lo * 100:+.2f}% .. {hi * 100:+.2f}%)")
     for stage, r in spread.items():
         print(f"{stage:<18} median {r['median_ms']:8.2f} ms  CV {r['cv']:.3f}  first warm-up {r['first_warmup_ms']:.1f} ms")
     print(f"wrote {args.out}")

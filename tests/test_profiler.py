@@ -52,6 +52,7 @@ def _one_line_error(r: subprocess.CompletedProcess, *words: str) -> None:
         (["--model", "pi05", "--format", "xml", "--describe"], ["format"]),
         (["--model", "pi7", "--describe"], ["model"]),
         (["--model", "pi05", "--stages", "denoise_steps"], ["denoise_steps"]),
+        (["--model", "pi05", "--stages", "predictor"], ["observe", "expert_step"]),
         (["--model", "pi05", "--samples", "many"], ["samples"]),
     ],
 )
@@ -103,8 +104,8 @@ def test_request_defaults_and_default_path():
     assert req.stages == tuple(s for s in MEASURED_STAGES if s != "transport" or openpi_client_available())
     assert req.output_path == Path("profiles") / "smolvla-small-cpu.json"
     assert request("pi05", device="auto").device in ("cpu", "cuda")
-    sub = request("pi05", stages="predictor, observe")
-    assert sub.stages == ("observe", "predictor")
+    sub = request("pi05", stages="predictor, observe,expert_step_chunk")
+    assert sub.stages == ("observe", "expert_step_chunk", "predictor")
     with pytest.raises(VlatimeError):
         request("pi05", stages=" , ")
 

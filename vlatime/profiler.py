@@ -142,6 +142,12 @@ def request(
             raise VlatimeError("stage 'transport' needs openpi-client; install the 'transport' extra: "
                                "pip install 'vlatime[transport]'")
         chosen = tuple(s for s in MEASURED_STAGES if s in names)
+        # The profile format needs both; say so before minutes of measuring.
+        missing = [k for k in ("observe", "expert_step") if k not in chosen
+                   and not (k == "expert_step" and "expert_step_chunk" in chosen)]
+        if missing:
+            raise VlatimeError(f"--stages must include {' and '.join(missing)} (a profile needs "
+                               f"{'them' if len(missing) > 1 else 'it'})")
     _need("torch", "profile")
     _need("transformers", "profile")
     if env == "lift":
