@@ -17,6 +17,7 @@ import socket
 import subprocess
 import sys
 import time
+import warnings
 
 import numpy as np
 
@@ -65,7 +66,10 @@ class LoopbackTransport:
         deadline = time.monotonic() + timeout_s
         while True:
             try:
-                self.client = WebsocketClientPolicy(host="127.0.0.1", port=port)
+                with warnings.catch_warnings():
+                    # websockets 14+ deprecates the bare connect() openpi-client 0.1.2 calls; it still works.
+                    warnings.simplefilter("ignore", DeprecationWarning)
+                    self.client = WebsocketClientPolicy(host="127.0.0.1", port=port)
                 break
             except OSError:
                 if time.monotonic() > deadline:
