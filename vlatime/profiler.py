@@ -334,6 +334,7 @@ def measure(req: ProfileRequest, progress: bool = True, policy=None) -> Profile:
             notes.append(f"Built from configuration with random weights in {time.perf_counter() - t0:.1f} s.")
         elif policy.spec != s:
             raise ValueError(f"the given policy is {policy.spec.model} {policy.spec.preset}, not {req.model} {req.preset}")
+        notes.append(policy.profile_note)
         sim = None
         if req.env == "lift":
             from .components.execution import LiftExecution

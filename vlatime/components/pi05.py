@@ -106,6 +106,13 @@ class Pi05Expert(nn.Module):
 class Pi05(VLAPolicy):
     """PaliGemma (SigLIP + Gemma) prefix, Gemma action expert, saliency predictor."""
 
+    profile_note = (
+        "Model: pi0.5 with 2 camera images (openpi also runs SigLIP on the masked third slot, which is left out "
+        "here) and 200 prompt tokens; expert_step is one AFM expert forward (1 action token, state input), "
+        "expert_step_chunk one Euler step over the 10-action chunk, guided_step one RTC step (forward + VJP "
+        "through the expert), predictor the StreamingVLA saliency predictor with its ViT pass over one image."
+    )
+
     def __init__(self, spec: PolicySpec):
         super().__init__(spec)
         from transformers import PaliGemmaConfig, PaliGemmaModel, SiglipVisionConfig

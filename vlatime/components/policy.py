@@ -34,6 +34,8 @@ class Observation:
 
 class VLAPolicy(nn.Module):
     spec: PolicySpec
+    profile_note: str = ""
+    """What a measured profile of this policy should say about how its stages map to the model."""
 
     def __init__(self, spec: PolicySpec):
         super().__init__()

@@ -104,6 +104,15 @@ class SmolVLAExpert(nn.Module):
 
 
 class SmolVLA(VLAPolicy):
+    """SmolVLM2 prefix (16 layers), narrower Llama expert, saliency predictor."""
+
+    profile_note = (
+        "Model: SmolVLA with 2 camera images at 512x512 (64 tokens each), 48 prompt tokens and 1 state token; "
+        "expert_step_chunk is one flow step over the 50-action chunk (SmolVLA's own generation, 10 steps); "
+        "expert_step is a one-token forward of the same expert, what AFM stepping would cost, which SmolVLA "
+        "itself does not do; predictor is StreamingVLA's predictor sized to SmolVLM's 64 x 960 image embedding."
+    )
+
     def __init__(self, spec: PolicySpec):
         super().__init__(spec)
         from transformers import SmolVLMConfig, SmolVLMModel
