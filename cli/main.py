@@ -27,12 +27,32 @@ from . import profile_cmd  # noqa: E402,F401
 from . import report_cmd  # noqa: E402,F401
 
 
+def _click_exceptions():
+    """The click exception classes this typer raises: recent typers vendor click
+    as `typer._click`, older ones use click itself."""
+    try:
+        from typer._click import exceptions as exc  # type: ignore[attr-defined]
+    except ImportError:  # pragma: no cover - older typer
+        from click import exceptions as exc
+    return exc
+
+
 def main() -> None:
+    exc = _click_exceptions()
     try:
         app(standalone_mode=False)
     except VlatimeError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
+    except exc.UsageError as e:
+        # e.g. a bad option value: one line naming the option, like any bad input
+        msg = e.format_message().strip().splitlines()
+        if msg:  # empty when bare `vlatime` has already printed the help
+            print(f"error: {msg[0]}", file=sys.stderr)
+        sys.exit(2)
+    except exc.ClickException as e:
+        print(f"error: {e.format_message()}", file=sys.stderr)
+        sys.exit(e.exit_code or 2)
     except typer.Exit as e:
         sys.exit(e.exit_code)
     except typer.Abort:
@@ -41,14 +61,3 @@ def main() -> None:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         sys.exit(130)
-    except Exception as e:  # click usage errors arrive here in standalone_mode=False
-        import click
-
-        if isinstance(e, click.exceptions.UsageError):
-            msg = e.format_message().splitlines()[0] if e.format_message() else str(e)
-            print(f"error: {msg}", file=sys.stderr)
-            sys.exit(2)
-        if isinstance(e, click.exceptions.ClickException):
-            print(f"error: {e.format_message()}", file=sys.stderr)
-            sys.exit(e.exit_code or 2)
-        raise

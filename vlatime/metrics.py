@@ -125,7 +125,10 @@ def compute(log: EventLog, capture: np.ndarray) -> Metrics:
     span = w_end - w_start
     busy = float(np.sum(ends[i0:i1] - starts[i0:i1]))
     T_action = span / n_win
-    T_halt = max(0.0, span - busy) / k_win
+    idle = span - busy
+    # Summing 10^6 durations leaves rounding noise of ~1e-13 relative; a robot
+    # that never halts must read as 0, not as a speedup of 10^14.
+    T_halt = idle / k_win if idle > 1e-12 * span else 0.0
 
     busy_exec = Busy(starts, ends)
 
