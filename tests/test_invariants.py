@@ -139,6 +139,12 @@ def test_timeline_invariants(prof, np_, seed, n):
         acc &= stage != PREDICTOR  # the predictor runs on a lane of its own then
     order = np.argsort(start[acc], kind="stable")
     s_acc, e_acc, st_acc = start[acc][order], end[acc][order], stage[acc][order]
+    # utilisation, kept by the engine as it runs, is the union of these spans
+    wall = float(xe[-1])
+    s_c, e_c = np.clip(s_acc, 0, wall), np.clip(e_acc, 0, wall)
+    reach = np.maximum.accumulate(e_c)
+    union = float(reach[-1] - s_c[0] - np.sum(np.maximum(0.0, s_c[1:] - reach[:-1]))) if s_c.size else 0.0
+    assert r.metrics.accelerator_utilisation * wall == pytest.approx(union, rel=1e-9, abs=eps)
     if not prof.accelerator_concurrent:
         assert (s_acc[1:] >= e_acc[:-1] - eps).all()
     else:

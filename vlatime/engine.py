@@ -92,6 +92,11 @@ class Accelerator:
         self.log = log
         self.concurrent = concurrent
         self.detailed = detailed
+        # Time with at least one stage running, kept as the run goes: the union
+        # of millions of spans would cost far more to recover from the log.
+        self._active = 0
+        self._since = 0.0
+        self._busy = 0.0
         if concurrent:
             self._lanes = {s: Lane(env) for s in (OBSERVE, GENERATE, PREDICTOR)}
         else:
@@ -138,10 +143,20 @@ class Accelerator:
             add(stage, t0, t, cycle, -1, obs)
         if on_start is not None:
             on_start(ends)
+        if self._active == 0:
+            self._since = t0
+        self._active += 1
         if t > env.now:
             yield env.timeout(t - env.now)
+        self._active -= 1
+        if self._active == 0:
+            self._busy += env.now - self._since
         lane.release()
         return ends
+
+    def busy_ms(self) -> float:
+        """Time so far with at least one accelerator stage running."""
+        return self._busy + (self.env.now - self._since if self._active else 0.0)
 
 
 class Robot:

@@ -75,9 +75,10 @@ class EventLog:
         self.stage = array("b")
         self.start = array("d")
         self.end = array("d")
-        self.cycle = array("q")
-        self.action = array("q")
-        self.obs = array("q")
+        # int32 ids: 10^6-action runs write millions of spans, and ids stay far below 2^31.
+        self.cycle = array("i")
+        self.action = array("i")
+        self.obs = array("i")
 
     def add(self, stage: int, start: float, end: float, cycle: int, action: int = -1, obs: int = -1) -> None:
         self.stage.append(stage)
@@ -102,9 +103,9 @@ class EventLog:
             "stage": np.frombuffer(self.stage, dtype=np.int8) if len(self) else np.zeros(0, np.int8),
             "start": np.frombuffer(self.start, dtype=np.float64) if len(self) else np.zeros(0),
             "end": np.frombuffer(self.end, dtype=np.float64) if len(self) else np.zeros(0),
-            "cycle": np.frombuffer(self.cycle, dtype=np.int64) if len(self) else np.zeros(0, np.int64),
-            "action": np.frombuffer(self.action, dtype=np.int64) if len(self) else np.zeros(0, np.int64),
-            "obs": np.frombuffer(self.obs, dtype=np.int64) if len(self) else np.zeros(0, np.int64),
+            "cycle": np.frombuffer(self.cycle, dtype=np.int32) if len(self) else np.zeros(0, np.int32),
+            "action": np.frombuffer(self.action, dtype=np.int32) if len(self) else np.zeros(0, np.int32),
+            "obs": np.frombuffer(self.obs, dtype=np.int32) if len(self) else np.zeros(0, np.int32),
         }
 
     def intervals(self, stages: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:

@@ -19,7 +19,9 @@ rounding error.
   action.
 - staleness: per executed action, the time (and the number of actions started)
   between the capture of the observation it was conditioned on and its start.
-- accelerator utilisation: the union of accelerator spans / wall time.
+- accelerator utilisation: time with any accelerator stage running / wall time
+  (the engine keeps that union as it runs; a predictor off the critical path
+  runs on its own lane and is not counted).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .events import ACCELERATOR_STAGES, EXECUTE, GENERATE, OBSERVE, PREDICTOR, EventLog
+from .events import EXECUTE, GENERATE, OBSERVE, PREDICTOR, EventLog
 
 
 @dataclass(frozen=True)
@@ -55,21 +57,6 @@ class Metrics:
         return asdict(self)
 
 
-def _union_length(s: np.ndarray, e: np.ndarray) -> float:
-    """Total length covered by intervals [s, e) (any order, may overlap)."""
-    if s.size == 0:
-        return 0.0
-    order = np.argsort(s, kind="stable")
-    s, e = s[order], e[order]
-    reach = np.maximum.accumulate(e)
-    new = np.empty(s.size, dtype=bool)
-    new[0] = True
-    new[1:] = s[1:] > reach[:-1]
-    starts = np.flatnonzero(new)
-    group_end = np.maximum.reduceat(e, starts)
-    return float(np.sum(group_end - s[starts]))
-
-
 class Busy:
     """Cumulative busy time of a set of disjoint, sorted intervals (the robot's
     executions): `at(t)` is the time spent busy in [0, t]."""
@@ -85,17 +72,22 @@ class Busy:
         inside = np.clip(t - self.s[j], 0.0, self.e[j] - self.s[j])
         return np.where(ok, self.before[j] + inside, 0.0)
 
-    def overlap(self, s: np.ndarray, e: np.ndarray) -> float:
-        """Time intervals [s, e) (disjoint among themselves) spend overlapping these."""
-        if s.size == 0:
-            return 0.0
-        return float(np.sum(self.at(e) - self.at(s)))
+    def overlap(self, s: np.ndarray, e: np.ndarray, block: int = 1 << 16) -> float:
+        """Time intervals [s, e) (disjoint among themselves) spend overlapping these.
+
+        Worked in blocks: `at` makes several temporaries per interval, and a
+        10^6-cycle run would otherwise hold hundreds of MB of them at once.
+        """
+        return float(sum(np.sum(self.at(e[i : i + block]) - self.at(s[i : i + block])) for i in range(0, s.size, block)))
 
 
 def _clip(s: np.ndarray, e: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
-    s2, e2 = np.clip(s, lo, hi), np.clip(e, lo, hi)
-    keep = e2 > s2
-    return s2[keep], e2[keep]
+    """Intervals cut to [lo, hi]; those left empty are dropped. `s` and `e` are
+    fresh copies (masked selections), so they are clipped in place."""
+    np.clip(s, lo, hi, out=s)
+    np.clip(e, lo, hi, out=e)
+    keep = e > s
+    return s[keep], e[keep]
 
 
 def _q(x: np.ndarray, qs: Sequence[float]) -> list[float]:
@@ -104,7 +96,9 @@ def _q(x: np.ndarray, qs: Sequence[float]) -> list[float]:
     return [float(v) for v in np.percentile(x, qs)]
 
 
-def compute(log: EventLog, capture: np.ndarray) -> Metrics:
+def compute(log: EventLog, capture: np.ndarray, accelerator_busy_ms: float) -> Metrics:
+    """Measure a run: its event log, the capture time of each executed action's
+    observation, and the accelerator's busy time (union of its stages)."""
     a = log.arrays()
     stage = a["stage"]
     ex = stage == EXECUTE
@@ -151,8 +145,6 @@ def compute(log: EventLog, capture: np.ndarray) -> Metrics:
     stale_act = np.arange(n) - np.searchsorted(starts, capture[:n], side="left")
     sm95 = _q(stale_ms, [95])[0]
     wall = float(ends[-1])
-    acc = np.isin(stage, np.asarray(ACCELERATOR_STAGES, dtype=np.int8))
-    acc_busy = _union_length(*_clip(a["start"][acc], a["end"][acc], 0.0, wall))
 
     return Metrics(
         T_action_ms=T_action,
@@ -163,7 +155,7 @@ def compute(log: EventLog, capture: np.ndarray) -> Metrics:
         idle_gap_ms={"p50": p50, "p95": p95, "max": float(halts.max()) if halts.size else 0.0},
         staleness_ms={"mean": float(stale_ms.mean()), "p95": sm95},
         staleness_actions={"mean": float(stale_act.mean()), "p95": _q(stale_act.astype(float), [95])[0]},
-        accelerator_utilisation=acc_busy / wall if wall > 0 else 0.0,
+        accelerator_utilisation=accelerator_busy_ms / wall if wall > 0 else 0.0,
         actions=int(n),
         cycles=int(first_of_cycle.size + 1),
         wall_ms=wall,

@@ -149,7 +149,7 @@ def simulate(
     pipe.start()
     eng.run(eng.robot.done)
     capture = np.frombuffer(eng.robot.capture, dtype=np.float64)
-    metrics = compute(eng.log, capture)
+    metrics = compute(eng.log, capture, eng.accelerator.busy_ms())
     return SimResult(
         pipeline=pipeline,
         params=p.model_dump(),
