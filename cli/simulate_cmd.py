@@ -43,6 +43,9 @@ def simulate_command(
     deterministic: bool = typer.Option(False, "--deterministic", help="replace every latency distribution by its mean"),
     fmt: str = typer.Option("table", "--format", "-f", help="table, json or csv"),
     trace: Optional[Path] = typer.Option(None, "--trace", help="write a Chrome trace (Perfetto) of the run to this file"),
+    execute: str = typer.Option(
+        "measured", "--execute", help="measured: the profile's execute time; period: one control period per action (a real robot)"
+    ),
 ) -> None:
     """Simulate a pipeline on a profile: T_action, T_halt, overlaps, halts and staleness."""
     if fmt not in FORMATS:
@@ -56,9 +59,9 @@ def simulate_command(
     params = parse_sets(set_)
     keep = trace is not None
     if pipeline == "all":
-        results = simulate_all(profile, actions, seed, params, deterministic)
+        results = simulate_all(profile, actions, seed, params, deterministic, execute=execute)
     else:
-        results = [simulate(pipeline, profile, actions, seed, params, deterministic, keep_log=keep)]
+        results = [simulate(pipeline, profile, actions, seed, params, deterministic, keep_log=keep, execute=execute)]
     if trace is not None:
         from vlatime.trace import write_chrome_trace
 

@@ -128,3 +128,15 @@ def test_trace_written(run_cli, tmp_path):
     xs = [e for e in t["traceEvents"] if e["ph"] == "X"]
     assert {e["name"] for e in xs} >= {"observe", "generate", "execute", "predictor", "halt"}
     assert all({"cycle", "action", "obs"} <= set(e["args"]) for e in xs if e["name"] != "halt")
+
+
+def test_execute_at_the_control_period(run_cli, tmp_path, default_profile):
+    prof = default_profile.model_copy(update={"control_period_ms": 50.0, "name": "robot"})
+    path = prof.save(tmp_path / "robot.json")
+    res = run_cli("simulate", "-p", "sync", "--profile", path, "--execute", "period", "-f", "json", "-n", "500")
+    assert res.code == 0, res.err
+    d = json.loads(res.out)
+    assert d["profile"] == "robot@20Hz"
+    assert d["T_action_ms"] == pytest.approx((238 + 5 * 50) / 5)
+    assert_one_line_error(run_cli("simulate", "-p", "afm", "--execute", "period"), "control_period_ms")
+    assert_one_line_error(run_cli("simulate", "-p", "afm", "--execute", "fast"), "execute")

@@ -137,6 +137,14 @@ class Profile(_Strict):
     def deterministic(self) -> "Profile":
         return self.model_copy(update={"stages": self.stages.deterministic()})
 
+    def on_robot(self) -> "Profile":
+        """The same profile with each action lasting one control period, as on a
+        real robot, instead of the measured (simulator) step time."""
+        if self.control_period_ms is None:
+            raise VlatimeError(f"profile {self.name!r} records no control_period_ms, so it cannot describe a real robot")
+        stages = self.stages.model_copy(update={"execute": Constant(value_ms=self.control_period_ms)})
+        return self.model_copy(update={"stages": stages, "name": f"{self.name}@{1000 / self.control_period_ms:g}Hz"})
+
     def to_json(self) -> str:
         return self.model_dump_json(indent=2, exclude_none=False) + "\n"
 

@@ -126,6 +126,7 @@ def simulate(
     params: Optional[Mapping[str, Any]] = None,
     deterministic: bool = False,
     keep_log: bool = False,
+    execute: str = "measured",
 ) -> SimResult:
     """Simulate `actions` executed actions of `pipeline` on `profile`.
 
@@ -134,13 +135,18 @@ def simulate(
     `deterministic` replaces every latency distribution by its mean, which is
     where the closed form must hold exactly. `keep_log` keeps the full event log
     on the result (`.spans()`, traces, charts); otherwise it is dropped once the
-    metrics are measured.
+    metrics are measured. `execute="period"` makes each action last one control
+    period (a real robot) instead of the profile's measured execute time.
     """
     cls = pipeline_class(pipeline)
     p = resolve_params(pipeline, params)
     if not isinstance(actions, (int, np.integer)) or actions < 1:
         raise VlatimeError(f"actions must be a whole number >= 1, got {actions!r}")
     prof = resolve_profile(profile)
+    if execute == "period":
+        prof = prof.on_robot()
+    elif execute != "measured":
+        raise VlatimeError(f"execute must be 'measured' or 'period', got {execute!r}")
     run_prof = prof.deterministic() if deterministic else prof
     closed = cls.closed_form(run_prof.stages, p)
 
@@ -187,6 +193,7 @@ def simulate_all(
     params: Optional[Mapping[str, Any]] = None,
     deterministic: bool = False,
     keep_log: bool = False,
+    execute: str = "measured",
 ) -> list[SimResult]:
     """Every pipeline side by side on one profile (see `COMPARISON`).
 
@@ -204,7 +211,7 @@ def simulate_all(
         mine = {**{k: v for k, v in params.items() if k in fields}, **base}
         if name == "sync" and "h" in params and base.get("h") == 5:
             mine["h"] = params["h"]
-        out.append(simulate(name, prof, actions, seed, mine, deterministic, keep_log))
+        out.append(simulate(name, prof, actions, seed, mine, deterministic, keep_log, execute))
     return out
 
 
