@@ -96,13 +96,61 @@ def _q(x: np.ndarray, qs: Sequence[float]) -> list[float]:
     return [float(v) for v in np.percentile(x, qs)]
 
 
+@dataclass(frozen=True)
+class Executions:
+    """The executed actions of a run, in order, with the per-action quantities
+    every metric, chart and trace reads: one definition for all of them.
+
+    `wait_before[i]` is the robot's idle time before action i (for i = 0, the
+    start-up); it counts as a halt where it exceeds float noise (`halted`).
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    obs: np.ndarray
+    cycle: np.ndarray
+    capture: np.ndarray
+
+    @property
+    def wait_from(self) -> np.ndarray:
+        """When each wait began: the previous action's end (0 for the first)."""
+        return np.concatenate([[0.0], self.end[:-1]])
+
+    @property
+    def wait_before(self) -> np.ndarray:
+        return self.start - self.wait_from
+
+    @property
+    def halted(self) -> np.ndarray:
+        """True where the robot really waited before the action (float noise is not a halt)."""
+        tol = 1e-9 * max(1.0, float(self.end[-1]) if self.end.size else 1.0)
+        return self.wait_before > tol
+
+    @property
+    def staleness_ms(self) -> np.ndarray:
+        return self.start - self.capture
+
+    @property
+    def staleness_actions(self) -> np.ndarray:
+        """Actions started at or after the capture and before this one."""
+        return np.arange(self.start.size) - np.searchsorted(self.start, self.capture, side="left")
+
+
+def executions(log: EventLog, capture: np.ndarray) -> Executions:
+    """The executed actions of a run from its event log and capture times."""
+    a = log.arrays()
+    ex = a["stage"] == EXECUTE
+    n = int(np.count_nonzero(ex))
+    return Executions(a["start"][ex], a["end"][ex], a["obs"][ex], a["cycle"][ex], np.asarray(capture[:n]))
+
+
 def compute(log: EventLog, capture: np.ndarray, accelerator_busy_ms: float) -> Metrics:
     """Measure a run: its event log, the capture time of each executed action's
     observation, and the accelerator's busy time (union of its stages)."""
     a = log.arrays()
     stage = a["stage"]
-    ex = stage == EXECUTE
-    starts, ends, obs = a["start"][ex], a["end"][ex], a["obs"][ex]
+    x = executions(log, capture)
+    starts, ends, obs = x.start, x.end, x.obs
     n = starts.size
     if n == 0:
         raise ValueError("no action was executed")
@@ -136,13 +184,13 @@ def compute(log: EventLog, capture: np.ndarray, accelerator_busy_ms: float) -> M
         s, e = _clip(a["start"][m], a["end"][m], w_start, w_end)
         return float(np.sum(e - s)) / k_win
 
-    gaps = starts[1:] - ends[:-1]
-    scale = max(1.0, float(ends[-1]))
-    halts = gaps[gaps > 1e-9 * scale]
+    halted = x.halted
+    halted[0] = False  # the start-up is reported apart
+    halts = x.wait_before[halted]
     p50, p95 = _q(halts, [50, 95])
 
-    stale_ms = starts - capture[:n]
-    stale_act = np.arange(n) - np.searchsorted(starts, capture[:n], side="left")
+    stale_ms = x.staleness_ms
+    stale_act = x.staleness_actions
     sm95 = _q(stale_ms, [95])[0]
     wall = float(ends[-1])
 

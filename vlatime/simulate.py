@@ -215,12 +215,18 @@ def simulate_all(
     return out
 
 
+def baseline(results: Sequence[SimResult]) -> SimResult:
+    """The run speedups are measured against: the first sync h=5 (the paper's
+    baseline), else the first run."""
+    return next((r for r in results if r.pipeline == "sync" and r.params.get("h") == 5), results[0])
+
+
 def comparison_table(results: Sequence[SimResult]) -> "pd.DataFrame":
-    """Table 1 layout: T_action and T_halt with speedups against sync h=5 (the
-    first sync h=5 row, else the first row), closed form beside them."""
+    """Table 1 layout: T_action and T_halt with speedups against `baseline()`,
+    closed form beside them."""
     import pandas as pd
 
-    base = next((r for r in results if r.pipeline == "sync" and r.params.get("h") == 5), results[0])
+    base = baseline(results)
     rows = []
     for r in results:
         m, c = r.metrics, r.closed_form

@@ -22,7 +22,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .atomic import write_text
-from .events import EXECUTE, RESOURCE_OF, STAGE_NAMES
+from .events import RESOURCE_OF, STAGE_NAMES
+from .metrics import executions
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import SimResult
@@ -68,21 +69,23 @@ def chrome_trace(result: "SimResult", until_ms: float | None = None) -> dict:
                 "args": {"cycle": c, "action": act, "obs": ob},
             }
         )
-    ex = a["stage"] == EXECUTE
-    starts, ends, obs, cyc, acts = a["start"][ex], a["end"][ex], a["obs"][ex], a["cycle"][ex], a["action"][ex]
-    gap_from = np.concatenate([[0.0], ends[:-1]])
-    gaps = starts - gap_from
-    for i in np.flatnonzero(gaps > 1e-9 * max(1.0, float(ends[-1]) if ends.size else 1.0)).tolist():
+    x = executions(log, result.capture if result.capture is not None else np.zeros(0))
+    acts = np.arange(x.start.size)
+    for i in np.flatnonzero(x.halted).tolist():
+        frm = float(x.wait_from[i])
+        if until_ms is not None and frm >= until_ms:
+            break
+        wait = float(x.wait_before[i])
         events.append(
             {
                 "name": "halt" if i > 0 else "start-up",
                 "cat": "robot",
                 "ph": "X",
-                "ts": float(gap_from[i]) * 1000.0,
-                "dur": float(gaps[i]) * 1000.0,
+                "ts": frm * 1000.0,
+                "dur": wait * 1000.0,
                 "pid": _PIDS["robot"],
                 "tid": _TRACKS["halt"],
-                "args": {"cycle": int(cyc[i]), "action": int(acts[i]), "obs": int(obs[i]), "halt_ms": float(gaps[i])},
+                "args": {"cycle": int(x.cycle[i]), "action": int(acts[i]), "obs": int(x.obs[i]), "halt_ms": wait},
             }
         )
     return {

@@ -20,6 +20,7 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
 
 from ..errors import VlatimeError
+from ..simulate import baseline
 from .chart import Chart, new_figure
 from .style import BASE_FONT, HALT_COLOUR, PROFILE_COLOURS, STAGE_COLOURS
 
@@ -32,7 +33,7 @@ _ACTION_COLOUR = STAGE_COLOURS["observe"]
 def baseline_label(results: Sequence["SimResult"]) -> str:
     """The run speedups are measured against: the first sync h=5, else the first run
     (the rule of `vlatime.simulate.comparison_table`)."""
-    base = next((r for r in results if r.pipeline == "sync" and r.params.get("h") == 5), results[0])
+    base = baseline(results)
     return base.label if base.label != "sync" else "sync h=5"
 
 

@@ -19,7 +19,8 @@ import numpy as np
 import pandas as pd
 
 from ..errors import VlatimeError
-from ..events import EXECUTE
+from ..metrics import Executions
+from ..metrics import executions as _executions
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulate import SimResult
@@ -31,39 +32,33 @@ def _log_arrays(result: "SimResult") -> dict[str, np.ndarray]:
     return result.log.arrays()
 
 
+def _run(result: "SimResult") -> Executions:
+    _log_arrays(result)
+    if result.capture is None:
+        raise VlatimeError(f"the {result.label} run kept no capture times: simulate with keep_log=True")
+    return _executions(result.log, result.capture)
+
+
 def executions(result: "SimResult") -> pd.DataFrame:
     """Executed actions in order: start_ms, end_ms, obs, and the cycle index (0, 1, ...)."""
-    a = _log_arrays(result)
-    ex = a["stage"] == EXECUTE
-    s, e, obs = a["start"][ex], a["end"][ex], a["obs"][ex]
-    order = np.argsort(s, kind="stable")
-    s, e, obs = s[order], e[order], obs[order]
-    new = np.ones(s.size, dtype=bool)
-    new[1:] = obs[1:] != obs[:-1]
-    return pd.DataFrame({"start_ms": s, "end_ms": e, "obs": obs, "cycle_index": np.cumsum(new) - 1})
-
-
-def _eps(ends: np.ndarray) -> float:
-    # The same tolerance as vlatime.metrics: float noise is not a halt.
-    return 1e-9 * max(1.0, float(ends[-1]) if ends.size else 1.0)
+    x = _run(result)
+    new = np.ones(x.start.size, dtype=bool)
+    new[1:] = x.obs[1:] != x.obs[:-1]
+    return pd.DataFrame({"start_ms": x.start, "end_ms": x.end, "obs": x.obs, "cycle_index": np.cumsum(new) - 1})
 
 
 def halts(result: "SimResult") -> pd.DataFrame:
     """Robot idle intervals: start_ms, end_ms, duration_ms, kind ('start-up' or 'halt'),
     and before_action (index of the action that ends the wait)."""
-    ex = executions(result)
-    s, e = ex["start_ms"].to_numpy(), ex["end_ms"].to_numpy()
-    if s.size == 0:
+    x = _run(result)
+    if x.start.size == 0:
         return pd.DataFrame(columns=["start_ms", "end_ms", "duration_ms", "kind", "before_action"])
-    frm = np.concatenate([[0.0], e[:-1]])
-    gap = s - frm
-    keep = gap > _eps(e)
-    idx = np.flatnonzero(keep)
+    idx = np.flatnonzero(x.halted)
     return pd.DataFrame(
         {
-            "start_ms": frm[idx],
-            "end_ms": s[idx],
-            "duration_ms": gap[idx],
+            "start_ms": x.wait_from[idx],
+            "end_ms": x.start[idx],
+            "duration_ms": x.wait_before[idx],
             "kind": np.where(idx == 0, "start-up", "halt"),
             "before_action": idx,
         }
@@ -79,22 +74,14 @@ def idle_gaps(result: "SimResult") -> np.ndarray:
 
 def staleness(result: "SimResult") -> pd.DataFrame:
     """Per executed action: staleness_ms and staleness_actions (see module doc)."""
-    if result.capture is None:
-        raise VlatimeError(f"the {result.label} run kept no capture times: simulate with keep_log=True")
-    a = _log_arrays(result)
-    ex = a["stage"] == EXECUTE
-    # Capture times are stored in execution order, i.e. the log's order of
-    # execute spans, exactly as vlatime.metrics pairs them.
-    starts = a["start"][ex]
-    n = starts.size
-    cap = np.asarray(result.capture[:n])
+    x = _run(result)
     return pd.DataFrame(
         {
-            "action": np.arange(n),
-            "start_ms": starts,
-            "capture_ms": cap,
-            "staleness_ms": starts - cap,
-            "staleness_actions": np.arange(n) - np.searchsorted(starts, cap, side="left"),
+            "action": np.arange(x.start.size),
+            "start_ms": x.start,
+            "capture_ms": x.capture,
+            "staleness_ms": x.staleness_ms,
+            "staleness_actions": x.staleness_actions,
         }
     )
 
