@@ -56,3 +56,17 @@ def test_all_covers_every_pipeline_with_speedups(default_profile):
     afm = df[df.pipeline == "afm"].iloc[0]
     assert afm.T_action_speedup == pytest.approx(74.6 / 34.6)
     assert afm.T_halt_speedup == pytest.approx(238 / 76)
+
+
+def test_paper_measured_rows_beside_the_simulation(default_profile):
+    from vlatime import paper
+
+    assert paper.describes_paper_setup(default_profile)
+    rs = simulate_all(default_profile, actions=2000, deterministic=True)
+    t = paper.measured_beside(rs)
+    assert list(t.pipeline) == ["sync", "sync (h=10)", "afm", "afm+aeo"]
+    row = t.iloc[0]
+    assert (row["paper T_action (ms)"], row["simulated T_action (ms)"]) == (74.5, 74.6)
+    # derived from the appendix, the simulation stays within a few percent of what was measured
+    for col in ("T_action vs paper",):
+        assert all(abs(float(v.rstrip("%"))) < 5 for v in t[col])

@@ -35,7 +35,7 @@ from typing import Optional, Sequence, Union
 import numpy as np
 import pandas as pd
 
-from . import __version__, plots
+from . import __version__, paper, plots
 from .atomic import atomic_dir
 from .distributions import Constant
 from .errors import VlatimeError
@@ -557,6 +557,16 @@ def _write_profile(
     doc.h(3, "Table 1: T_action and T_halt")
     doc.table(display_table(run.table))
     doc.img(_write_png(plots.metric_bars(run.results), root, f"{f}/bars.png", files), "T_action and T_halt bars")
+    if paper.describes_paper_setup(run.profile):
+        measured = paper.measured_beside(run.results)
+        if measured is not None:
+            doc.h(3, "The paper's measured timings beside the simulation")
+            doc.p(
+                f"{paper.CITATION}. The profile's latencies are derived from the paper's appendix, so the "
+                "simulated rows follow from the equations; the measured ones differ by a few percent. "
+                "The paper's other rows are held out for an independent check and are not shown."
+            )
+            doc.table(measured)
 
     doc.h(3, "Runtime breakdown")
     pair = [next((r for r in run.results if r.pipeline == p and (p != "sync" or r.params.get("h") == 5)), None)
