@@ -25,6 +25,7 @@ app = typer.Typer(
 from . import simulate_cmd  # noqa: E402,F401
 from . import profile_cmd  # noqa: E402,F401
 from . import report_cmd  # noqa: E402,F401
+from . import sweep_cmd  # noqa: E402,F401
 
 
 def _click_exceptions():

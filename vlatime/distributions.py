@@ -48,6 +48,10 @@ class _Dist(BaseModel):
     def describe(self) -> str:  # pragma: no cover - overridden
         raise NotImplementedError
 
+    def scaled(self, factor: float) -> "_Dist":  # pragma: no cover - overridden
+        """The same shape with every latency multiplied by `factor` (a faster or slower stage)."""
+        raise NotImplementedError
+
 
 class Constant(_Dist):
     """Always the same latency. Derived profiles and deterministic mode use it."""
@@ -69,6 +73,9 @@ class Constant(_Dist):
 
     def describe(self) -> str:
         return f"{self.value_ms:g} ms"
+
+    def scaled(self, factor: float) -> "Constant":
+        return Constant(value_ms=self.value_ms * factor)
 
 
 class Normal(_Dist):
@@ -105,6 +112,9 @@ class Normal(_Dist):
     def describe(self) -> str:
         return f"normal({self.mean_ms:g}, {self.std_ms:g}) ms, >= 0"
 
+    def scaled(self, factor: float) -> "Normal":
+        return Normal(mean_ms=self.mean_ms * factor, std_ms=self.std_ms * factor)
+
 
 class LogNormal(_Dist):
     """A lognormal latency: ln(latency_ms) ~ N(ln(median_ms), sigma^2).
@@ -126,6 +136,9 @@ class LogNormal(_Dist):
     def describe(self) -> str:
         return f"lognormal(median {self.median_ms:g} ms, sigma {self.sigma:g})"
 
+    def scaled(self, factor: float) -> "LogNormal":
+        return LogNormal(median_ms=self.median_ms * factor, sigma=self.sigma)
+
 
 class Gamma(_Dist):
     """A gamma latency with `shape` k and `scale_ms` theta (mean k * theta)."""
@@ -144,6 +157,9 @@ class Gamma(_Dist):
     def describe(self) -> str:
         return f"gamma(k {self.shape:g}, theta {self.scale_ms:g} ms)"
 
+    def scaled(self, factor: float) -> "Gamma":
+        return Gamma(shape=self.shape, scale_ms=self.scale_ms * factor)
+
 
 class Empirical(_Dist):
     """Raw measured samples, resampled with replacement (a bootstrap)."""
@@ -160,6 +176,9 @@ class Empirical(_Dist):
     def describe(self) -> str:
         a = np.asarray(self.samples_ms)
         return f"empirical(n={a.size}, median {np.median(a):.3g} ms)"
+
+    def scaled(self, factor: float) -> "Empirical":
+        return Empirical(samples_ms=[x * factor for x in self.samples_ms])
 
 
 Distribution = Annotated[

@@ -149,3 +149,30 @@ def pipelines(fmt: str = "table") -> str:
     buf = io.StringIO()
     _console(buf).print(t)
     return buf.getvalue()
+
+
+def sweep(sw, fmt: str = "table") -> str:
+    """A sweep as a rich table, JSON (a list of rows) or CSV."""
+    df = sw.table
+    if fmt == "json":
+        return df.to_json(orient="records", indent=2) + "\n"
+    if fmt == "csv":
+        return df.to_csv(index=False, float_format="%.10g")
+    what = f"{sw.key} x latency" if sw.kind == "scale" else sw.key
+    t = Table(title=f"Sweep of {what} on {sw.profile}")
+    for col in ("pipeline", what, "T_action (ms)", "closed form", "T_halt (ms)", "closed form ", "O_oe (ms)", "staleness (ms)"):
+        t.add_column(col, justify="left" if col == "pipeline" else "right")
+    for d in df.to_dict("records"):
+        t.add_row(
+            d["pipeline"],
+            f"{d[sw.key]:g}" if isinstance(d[sw.key], float) else str(d[sw.key]),
+            f"{d['T_action_ms']:.2f}",
+            _fmt(d["closed_T_action_ms"]),
+            f"{d['T_halt_ms']:.2f}",
+            _fmt(d["closed_T_halt_ms"]),
+            f"{d['O_oe_ms']:.2f}",
+            f"{d['staleness_ms_mean']:.1f}",
+        )
+    buf = io.StringIO()
+    _console(buf).print(t)
+    return buf.getvalue()
