@@ -226,7 +226,10 @@ class Robot:
         env = self.env
         q = self.queue
         timeout = env.timeout
-        add = self.engine.log.add
+        log = self.engine.log
+        # Bound appends: one span per action is the hot path of every run.
+        l_stage, l_start, l_end = log.stage.append, log.start.append, log.end.append
+        l_cycle, l_action, l_obs = log.cycle.append, log.action.append, log.obs.append
         draw = self.engine.draw["execute"]
         capture = self.capture.append
         n = self.n_actions
@@ -253,7 +256,12 @@ class Robot:
                 self.on_start(a, i)
             d = draw()
             capture(a.capture)
-            add(EXECUTE, start, start + d, a.cycle, i, a.obs)
+            l_stage(EXECUTE)
+            l_start(start)
+            l_end(start + d)
+            l_cycle(a.cycle)
+            l_action(i)
+            l_obs(a.obs)
             yield timeout(d)
             i += 1
             self.executed = i

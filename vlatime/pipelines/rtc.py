@@ -113,7 +113,7 @@ class RealTimeChunking(Pipeline):
         self._latencies.append(env.now - capture)
         done = robot.started - boundary  # frozen actions already under way or finished
         now = env.now
-        robot.replace([Action(obs, now, capture) for _ in range(max(0, self.p.chunk - done))])
+        robot.replace([Action(obs, now, capture)] * max(0, self.p.chunk - done))  # one shared, read-only record
         self._boundary = boundary + s
         if robot.executed >= self._boundary:
             self._begin(self._boundary)

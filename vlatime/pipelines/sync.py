@@ -62,7 +62,8 @@ class Sync(Pipeline):
             capture = env.now
             yield from eng.infer_chunk(obs, k, steps)
             now = env.now
-            robot.extend([Action(obs, now, capture) for _ in range(h)])
+            # The h actions share one record: the robot only reads it.
+            robot.extend([Action(obs, now, capture)] * h)
             k += 1
 
     @classmethod

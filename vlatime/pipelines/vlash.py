@@ -54,7 +54,8 @@ class VLASH(Pipeline):
             yield from eng.infer_chunk(obs, k, steps)
             first = robot.started
             now = env.now
-            robot.replace([Action(obs, now, capture) for _ in range(chunk)])
+            # The chunk's actions share one record: the robot only reads it.
+            robot.replace([Action(obs, now, capture)] * chunk)
             k += 1
 
     @classmethod
