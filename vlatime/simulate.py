@@ -79,6 +79,23 @@ class SimResult:
         }
         return out
 
+    def summary_row(self) -> dict:
+        """The headline numbers as one flat table row (comparisons, sweeps)."""
+        m, c = self.metrics, self.closed_form
+        return {
+            "pipeline": self.pipeline,
+            "T_action_ms": m.T_action_ms,
+            "T_halt_ms": m.T_halt_ms,
+            "closed_T_action_ms": c.T_action_ms if c else None,
+            "closed_T_halt_ms": c.T_halt_ms if c else None,
+            "O_ge_ms": m.O_ge_ms,
+            "O_oe_ms": m.O_oe_ms,
+            "halts_per_100_actions": m.halts_per_100_actions,
+            "staleness_ms_mean": m.staleness_ms["mean"],
+            "staleness_actions_mean": m.staleness_actions["mean"],
+            "accelerator_utilisation": m.accelerator_utilisation,
+        }
+
     def spans(self) -> "pd.DataFrame":
         """The event log as a table (needs `keep_log=True`)."""
         if self.log is None:
@@ -229,22 +246,12 @@ def comparison_table(results: Sequence[SimResult]) -> "pd.DataFrame":
     base = baseline(results)
     rows = []
     for r in results:
-        m, c = r.metrics, r.closed_form
-        rows.append(
-            {
-                "pipeline": r.label,
-                "T_action_ms": m.T_action_ms,
-                "T_action_speedup": base.metrics.T_action_ms / m.T_action_ms if m.T_action_ms else float("nan"),
-                "T_halt_ms": m.T_halt_ms,
-                "T_halt_speedup": base.metrics.T_halt_ms / m.T_halt_ms if m.T_halt_ms > 0 else float("inf"),
-                "closed_T_action_ms": c.T_action_ms if c else None,
-                "closed_T_halt_ms": c.T_halt_ms if c else None,
-                "O_ge_ms": m.O_ge_ms,
-                "O_oe_ms": m.O_oe_ms,
-                "halts_per_100_actions": m.halts_per_100_actions,
-                "staleness_ms_mean": m.staleness_ms["mean"],
-                "staleness_actions_mean": m.staleness_actions["mean"],
-                "accelerator_utilisation": m.accelerator_utilisation,
-            }
-        )
-    return pd.DataFrame(rows)
+        row = r.summary_row()
+        m = r.metrics
+        row["pipeline"] = r.label
+        row["T_action_speedup"] = base.metrics.T_action_ms / m.T_action_ms if m.T_action_ms else float("nan")
+        row["T_halt_speedup"] = base.metrics.T_halt_ms / m.T_halt_ms if m.T_halt_ms > 0 else float("inf")
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    first = ["pipeline", "T_action_ms", "T_action_speedup", "T_halt_ms", "T_halt_speedup"]
+    return df[first + [c for c in df.columns if c not in first]]

@@ -95,23 +95,7 @@ def sweep(
             else:
                 run_prof, p = scaled(prof, scale, float(v)), base
             r = simulate(name, run_prof, actions, seed, p, deterministic)
-            m, c = r.metrics, r.closed_form
-            rows.append(
-                {
-                    "pipeline": name,
-                    (vary or scale): v,
-                    "T_action_ms": m.T_action_ms,
-                    "T_halt_ms": m.T_halt_ms,
-                    "closed_T_action_ms": c.T_action_ms if c else None,
-                    "closed_T_halt_ms": c.T_halt_ms if c else None,
-                    "O_ge_ms": m.O_ge_ms,
-                    "O_oe_ms": m.O_oe_ms,
-                    "halts_per_100_actions": m.halts_per_100_actions,
-                    "staleness_ms_mean": m.staleness_ms["mean"],
-                    "staleness_actions_mean": m.staleness_actions["mean"],
-                    "accelerator_utilisation": m.accelerator_utilisation,
-                }
-            )
+            rows.append({"pipeline": name, (vary or scale): v, **{k: x for k, x in r.summary_row().items() if k != "pipeline"}})
     return Sweep(vary or scale, "vary" if vary else "scale", prof.name, pd.DataFrame(rows))
 
 
