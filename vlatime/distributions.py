@@ -187,10 +187,6 @@ Distribution = Annotated[
 """Any stage-latency distribution; the `kind` field says which."""
 
 
-def constant(ms: float) -> Constant:
-    return Constant(value_ms=ms)
-
-
 def fit(samples_ms: list[float] | np.ndarray) -> Distribution:
     """Fit a parametric distribution to measured samples.
 

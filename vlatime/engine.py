@@ -30,7 +30,7 @@ import numpy as np
 import simpy
 
 from .distributions import Constant
-from .events import EXECUTE, GENERATE, OBSERVE, PREDICTOR, TRANSPORT, EventLog
+from .events import ACCELERATOR_STAGES, EXECUTE, GENERATE, OBSERVE, PREDICTOR, TRANSPORT, EventLog
 from .profile import STAGES, Profile
 
 
@@ -98,10 +98,10 @@ class Accelerator:
         self._since = 0.0
         self._busy = 0.0
         if concurrent:
-            self._lanes = {s: Lane(env) for s in (OBSERVE, GENERATE, PREDICTOR)}
+            self._lanes = {s: Lane(env) for s in ACCELERATOR_STAGES}
         else:
             shared = Lane(env)
-            self._lanes = {s: shared for s in (OBSERVE, GENERATE, PREDICTOR)}
+            self._lanes = {s: shared for s in ACCELERATOR_STAGES}
 
     def run(
         self,

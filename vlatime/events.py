@@ -33,6 +33,12 @@ RESOURCE_OF = {
 }
 
 
+#: Chrome trace layout: one trace "process" per resource, one "thread" per stage
+#: (and a `halt` track on the robot for the waits between actions).
+TRACE_PIDS = {"accelerator": 1, "robot": 2, "transport": 3}
+TRACE_TRACKS = {"observe": 1, "generate": 2, "predictor": 3, "execute": 4, "halt": 5, "transport": 6}
+
+
 @dataclass(frozen=True)
 class Span:
     """One stage on one resource, from `start` to `end` in ms."""
@@ -52,16 +58,17 @@ class Span:
     def resource(self) -> str:
         return RESOURCE_OF[STAGE_NAMES.index(self.stage)]
 
-    def to_chrome_trace(self, pid: int = 1) -> dict:
-        """This span as a Chrome Trace Event ("X", complete event, microseconds)."""
+    def to_chrome_trace(self) -> dict:
+        """This span as a Chrome Trace Event ("X", complete event, microseconds),
+        on its resource's process and its stage's track."""
         return {
             "name": self.stage,
             "cat": self.resource,
             "ph": "X",
             "ts": self.start * 1000.0,
             "dur": self.duration * 1000.0,
-            "pid": pid,
-            "tid": self.stage,
+            "pid": TRACE_PIDS[self.resource],
+            "tid": TRACE_TRACKS[self.stage],
             "args": {"cycle": self.cycle, "action": self.action, "obs": self.obs},
         }
 
@@ -107,14 +114,6 @@ class EventLog:
             "action": np.frombuffer(self.action, dtype=np.int32) if len(self) else np.zeros(0, np.int32),
             "obs": np.frombuffer(self.obs, dtype=np.int32) if len(self) else np.zeros(0, np.int32),
         }
-
-    def intervals(self, stages: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
-        """Start and end times of the spans of the given stages, sorted by start."""
-        a = self.arrays()
-        m = np.isin(a["stage"], np.asarray(stages, dtype=np.int8))
-        s, e = a["start"][m], a["end"][m]
-        order = np.argsort(s, kind="stable")
-        return s[order], e[order]
 
     def to_dataframe(self) -> "pd.DataFrame":
         """The spans as a table, sorted by start time, with stage names and resources."""

@@ -36,34 +36,22 @@ def single_table(r: SimResult) -> str:
     t.add_column("metric")
     t.add_column("simulated", justify="right")
     t.add_column("closed form", justify="right")
+    g, sm, sa = m.idle_gap_ms, m.staleness_ms, m.staleness_actions
     rows = [
-        ("T_action (ms per action)", m.T_action_ms, c.T_action_ms if c else None),
-        ("T_halt (ms idle per cycle)", m.T_halt_ms, c.T_halt_ms if c else None),
-        ("O_ge (ms per cycle)", m.O_ge_ms, c.O_ge_ms if c else None),
-        ("O_oe (ms per cycle)", m.O_oe_ms, c.O_oe_ms if c else None),
-        ("T_o, T_g, T_p (ms per cycle)", None, None),
-        ("halts per 100 actions", m.halts_per_100_actions, None),
-        ("idle gap p50 / p95 / max (ms)", None, None),
-        ("staleness mean / p95 (ms)", None, None),
-        ("staleness mean / p95 (actions)", None, None),
-        ("accelerator utilisation", m.accelerator_utilisation, None),
-        ("startup (ms to first action)", m.startup_ms, None),
+        ("T_action (ms per action)", _fmt(m.T_action_ms), _fmt(c.T_action_ms if c else None)),
+        ("T_halt (ms idle per cycle)", _fmt(m.T_halt_ms), _fmt(c.T_halt_ms if c else None)),
+        ("O_ge (ms per cycle)", _fmt(m.O_ge_ms), _fmt(c.O_ge_ms if c else None)),
+        ("O_oe (ms per cycle)", _fmt(m.O_oe_ms), _fmt(c.O_oe_ms if c else None)),
+        ("T_o, T_g, T_p (ms per cycle)", f"{m.T_o_ms:.2f} / {m.T_g_ms:.2f} / {m.T_p_ms:.2f}", "-"),
+        ("halts per 100 actions", _fmt(m.halts_per_100_actions), "-"),
+        ("idle gap p50 / p95 / max (ms)", f"{g['p50']:.2f} / {g['p95']:.2f} / {g['max']:.2f}", "-"),
+        ("staleness mean / p95 (ms)", f"{sm['mean']:.2f} / {sm['p95']:.2f}", "-"),
+        ("staleness mean / p95 (actions)", f"{sa['mean']:.2f} / {sa['p95']:.2f}", "-"),
+        ("accelerator utilisation", f"{m.accelerator_utilisation:.3f}", "-"),
+        ("startup (ms to first action)", _fmt(m.startup_ms), "-"),
     ]
-    for name, sim, cf in rows:
-        if name.startswith("T_o"):
-            sim_s = f"{m.T_o_ms:.2f} / {m.T_g_ms:.2f} / {m.T_p_ms:.2f}"
-        elif name.startswith("idle gap"):
-            g = m.idle_gap_ms
-            sim_s = f"{g['p50']:.2f} / {g['p95']:.2f} / {g['max']:.2f}"
-        elif name.endswith("(ms)") and name.startswith("staleness"):
-            sim_s = f"{m.staleness_ms['mean']:.2f} / {m.staleness_ms['p95']:.2f}"
-        elif name.startswith("staleness"):
-            sim_s = f"{m.staleness_actions['mean']:.2f} / {m.staleness_actions['p95']:.2f}"
-        elif name.startswith("accelerator"):
-            sim_s = f"{sim:.3f}"
-        else:
-            sim_s = _fmt(sim)
-        t.add_row(name, sim_s, _fmt(cf))
+    for row in rows:
+        t.add_row(*row)
     buf = io.StringIO()
     _console(buf).print(t)
     return buf.getvalue()

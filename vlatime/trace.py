@@ -22,14 +22,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .atomic import write_text
-from .events import RESOURCE_OF, STAGE_NAMES
+from .events import RESOURCE_OF, STAGE_NAMES, TRACE_PIDS, TRACE_TRACKS
 from .metrics import executions
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import SimResult
-
-_TRACKS = {"observe": 1, "generate": 2, "predictor": 3, "execute": 4, "halt": 5, "transport": 6}
-_PIDS = {"accelerator": 1, "robot": 2, "transport": 3}
 
 
 def chrome_trace(result: "SimResult", until_ms: float | None = None) -> dict:
@@ -42,35 +39,15 @@ def chrome_trace(result: "SimResult", until_ms: float | None = None) -> dict:
         from .errors import VlatimeError
 
         raise VlatimeError("this run kept no event log: simulate with keep_log=True")
-    a = log.arrays()
-    if until_ms is not None:
-        keep = a["start"] < until_ms
-        a = {k: v[keep] for k, v in a.items()}
     events: list[dict] = []
-    for res, pid in _PIDS.items():
+    for res, pid in TRACE_PIDS.items():
         events.append({"ph": "M", "name": "process_name", "pid": pid, "tid": 0, "args": {"name": res}})
-    for name, tid in _TRACKS.items():
+    for name, tid in TRACE_TRACKS.items():
         res = "robot" if name == "halt" else RESOURCE_OF[STAGE_NAMES.index(name)]
-        events.append({"ph": "M", "name": "thread_name", "pid": _PIDS[res], "tid": tid, "args": {"name": name}})
-        events.append({"ph": "M", "name": "thread_sort_index", "pid": _PIDS[res], "tid": tid, "args": {"sort_index": tid}})
-    for st, s, e, c, act, ob in zip(
-        a["stage"].tolist(), a["start"].tolist(), a["end"].tolist(), a["cycle"].tolist(), a["action"].tolist(), a["obs"].tolist()
-    ):
-        name = STAGE_NAMES[st]
-        events.append(
-            {
-                "name": name,
-                "cat": RESOURCE_OF[st],
-                "ph": "X",
-                "ts": s * 1000.0,
-                "dur": (e - s) * 1000.0,
-                "pid": _PIDS[RESOURCE_OF[st]],
-                "tid": _TRACKS[name],
-                "args": {"cycle": c, "action": act, "obs": ob},
-            }
-        )
+        events.append({"ph": "M", "name": "thread_name", "pid": TRACE_PIDS[res], "tid": tid, "args": {"name": name}})
+        events.append({"ph": "M", "name": "thread_sort_index", "pid": TRACE_PIDS[res], "tid": tid, "args": {"sort_index": tid}})
+    events += [sp.to_chrome_trace() for sp in log if until_ms is None or sp.start < until_ms]
     x = executions(log, result.capture if result.capture is not None else np.zeros(0))
-    acts = np.arange(x.start.size)
     for i in np.flatnonzero(x.halted).tolist():
         frm = float(x.wait_from[i])
         if until_ms is not None and frm >= until_ms:
@@ -83,9 +60,9 @@ def chrome_trace(result: "SimResult", until_ms: float | None = None) -> dict:
                 "ph": "X",
                 "ts": frm * 1000.0,
                 "dur": wait * 1000.0,
-                "pid": _PIDS["robot"],
-                "tid": _TRACKS["halt"],
-                "args": {"cycle": int(x.cycle[i]), "action": int(acts[i]), "obs": int(x.obs[i]), "halt_ms": wait},
+                "pid": TRACE_PIDS["robot"],
+                "tid": TRACE_TRACKS["halt"],
+                "args": {"cycle": int(x.cycle[i]), "action": i, "obs": int(x.obs[i]), "halt_ms": wait},
             }
         )
     return {
