@@ -24,6 +24,7 @@ from vlatime.profile.distributions import Constant
 from vlatime.profile.schema import STAGES, Profile
 from vlatime.simulate import saliency
 from vlatime.simulate.accelerator import Accelerator
+from vlatime.simulate.clock import SimClock
 from vlatime.simulate.robot import Robot
 from vlatime.simulate.server import SimServer
 from vlatime.timeline.events import GENERATE, OBSERVE, TRANSPORT, EventLog
@@ -81,7 +82,7 @@ class Engine:
     ) -> None:
         self.profile = profile
         self.detailed = detailed
-        self.env = simpy.Environment()
+        self.env = SimClock()
         self.log = EventLog()
         decisions, streams = stream_seeds(seed)
         self.rng = np.random.default_rng(decisions)
@@ -91,8 +92,7 @@ class Engine:
             self.draw[name] = dist.stream(np.random.default_rng(streams[name])).__next__
         self.denoise_steps = st.denoise_steps
         self.accelerator = Accelerator(self.env, self.log, profile.accelerator_concurrent, detailed)
-        draw_execute = self.draw["execute"]
-        self.robot = Robot(self.env, self.log, lambda action: draw_execute(), n_actions, execution, period_ms)
+        self.robot = Robot(self.env, self.log, None, n_actions, execution, period_ms, draw=self.draw["execute"])
         self.server = SimServer(self)
         self.observations = 0
 
@@ -125,14 +125,16 @@ class Engine:
 
     # -- what the server uses ------------------------------------------------------------
 
-    def send(self, cycle: int, obs: int = -1):
-        """One message over the transport (a process step); returns its latency."""
+    def send(self, cycle: int, obs: int = -1) -> Optional[simpy.Event]:
+        """One message over the transport: the event of its arrival, for the
+        sender to yield, or None when it takes no time (then there is nothing
+        to schedule: lerobot's client sends on every tick)."""
         d = self.draw["transport"]()
-        if d > 0:
-            t = self.env.now
-            self.log.add(TRANSPORT, t, t + d, cycle, -1, obs)
-            yield self.env.timeout(d)
-        return d
+        if d <= 0:
+            return None
+        t = self.env.now
+        self.log.add(TRANSPORT, t, t + d, cycle, -1, obs)
+        return self.env.timeout(d)
 
     def observe(self, obs: int, cycle: int):
         """The observe stage on the accelerator (a process step)."""

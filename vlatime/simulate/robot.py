@@ -79,20 +79,31 @@ class Action:
 class Robot:
     """Executes actions from its queue in the chosen execution mode (see the module docstring)."""
 
+    fast_forward = True
+    """Skip the waits nothing can interrupt, where the clock can (`SimClock.skip`):
+    the same run, faster. Off only to check that it is the same."""
+
     def __init__(
         self,
         env: simpy.Environment,
         log,
-        execute: Callable[[Action], float],
+        execute: Optional[Callable[[Action], float]],
         n_actions: int,
         mode: str = "measured",
         period_ms: Optional[float] = None,
+        draw: Optional[Callable[[], float]] = None,
     ) -> None:
         self.env = env
         self.log = log
         self.execute = execute
         """Carries out one action and returns how long it took (ms): drawn from the
         profile in simulation, the real env.step in the runtime."""
+        self.draw = draw
+        """The execute time where it does not depend on the action (a profile's
+        draw): the simulator passes it instead of `execute`, which saves a call
+        per action on the hot path."""
+        if execute is None:
+            self.execute = lambda action: draw()
         self.n_actions = n_actions
         self.mode = mode
         self.period_ms = period_ms
@@ -110,12 +121,23 @@ class Robot:
         self._watch: dict[int, simpy.Event] = {}
         self._calls: dict[int, Callable[[], None]] = {}
         self.capture = array("d")
-        self.fresh = array("d")
+        self.blends = False
+        """Set by a pipeline whose actions blend several observations: only then
+        does an action's newest source differ from its capture, and only then is
+        it recorded apart (see `fresh`)."""
+        self._fresh = array("d")
         self._started = 0
+        self._idle = 0  # ticks in a row without an action
         self.done = env.event()
         self._wake: Optional[simpy.Event] = None
 
     # -- what pipelines read and call ---------------------------------------------------
+
+    @property
+    def fresh(self) -> array:
+        """Each executed action's newest source capture time: `capture` itself
+        unless the pipeline `blends`."""
+        return self._fresh if self.blends else self.capture
 
     @property
     def started(self) -> int:
@@ -185,31 +207,11 @@ class Robot:
             start = k * P
         return start
 
-    def _wait_for_action(self):
-        """Block until the queue holds an action (a process step); with `tick`
-        set, an empty queue costs one tick instead and this returns False."""
-        if self.tick is None:
-            while not self.queue:
-                self._wake = self.env.event()
-                yield self._wake
-            return True
-        tick_start = self.env.now
-        q = self.queue
-        if q and q[0].ready <= tick_start:
-            self._idle = 0
-            return True
-        self._idle = getattr(self, "_idle", 0) + 1
+    def _count_idle_tick(self) -> None:
+        self._idle += 1
         if self._idle > IDLE_TICKS_LIMIT:
             raise VlatimeError(f"no action for {IDLE_TICKS_LIMIT:,} ticks in a row after {self.executed} actions: "
                                "the pipeline's rules never give the robot another one")
-        if self.on_idle is not None:
-            work = self.on_idle()
-            if work is not None:
-                yield from work
-        rest = tick_start + self.tick - self.env.now
-        if rest > 0:
-            yield self.env.timeout(rest)
-        return False
 
     def _finish(self, a: Action, i: int, start: float, end: float) -> None:
         log = self.log
@@ -228,23 +230,28 @@ class Robot:
         if i + 1 == self.n_actions:
             self.done.succeed()  # the run ends with its last action, not with work after it
 
-    def run(self):
-        """The control loop (a SimPy process): executes `n_actions` actions."""
+    def run(self) -> Iterator:
+        """The control loop (a SimPy process generator): executes `n_actions`
+        actions. Which loop runs is chosen here, from the hooks set by then."""
         if self.mode == "measured" and self.tick is None and not self.settle and self.after_step is None:
-            return (yield from self._run_measured())
-        return (yield from self._run_general())
+            return self._run_measured()
+        return self._run_general()
 
     def _run_measured(self):
         """`_run_general` for the common case, `measured` with nothing blocking:
-        the same steps in the same order, inlined, as one simulated action is the
-        hot path of every run."""
+        the same steps in the same order, inlined, as one
+        simulated action is the hot path of every run."""
         env, q = self.env, self.queue
         timeout = env.timeout
-        capture, fresh = self.capture.append, self.fresh.append
+        capture = self.capture.append
+        fresh = self._fresh.append if self.blends else None
         log = self.log
         l_stage, l_start, l_end = log.stage.append, log.start.append, log.end.append
         l_cycle, l_action, l_obs = log.cycle.append, log.action.append, log.obs.append
-        execute = self.execute
+        execute, draw = self.execute, self.draw
+        watch, calls = self._watch, self._calls
+        # The simulator's clock may skip a wait that nothing can interrupt (exact: see SimClock).
+        skip = getattr(env, "skip", None) if self.fast_forward else None
         n = self.n_actions
         i = 0
         while i < n:
@@ -253,15 +260,21 @@ class Robot:
                 yield self._wake
             a = q.popleft()
             now = env.now
-            start = a.ready if a.ready > now else now
+            start = a.ready
             if start > now:
-                yield timeout(start - now)
+                if skip is None or not skip(start - now):
+                    yield timeout(start - now)
+            else:
+                start = now
             self._started = i + 1
             if self.on_start is not None:
                 self.on_start(a, i)
             capture(a.capture)
-            fresh(a.fresh)
-            yield timeout(execute(a))
+            if fresh is not None:
+                fresh(a.fresh)
+            d = draw() if draw is not None else execute(a)
+            if skip is None or not skip(d):
+                yield timeout(d)
             l_stage(EXECUTE)
             l_start(start)
             l_end(env.now)
@@ -269,12 +282,12 @@ class Robot:
             l_action(i)
             l_obs(a.obs)
             self.executed = i + 1
-            if self._watch:
-                ev = self._watch.pop(i, None)
+            if watch:
+                ev = watch.pop(i, None)
                 if ev is not None:
                     ev.succeed()
-            if self._calls:
-                fn = self._calls.pop(i, None)
+            if calls:
+                fn = calls.pop(i, None)
                 if fn is not None:
                     fn()
             if self.on_finish is not None:
@@ -286,30 +299,50 @@ class Robot:
     def _run_general(self):
         env, q = self.env, self.queue
         timeout = env.timeout
-        capture, fresh = self.capture.append, self.fresh.append
+        capture, fresh = self.capture.append, self._fresh.append
+        blends = self.blends
         mode, P = self.mode, self.period_ms
+        skip = getattr(env, "skip", None) if self.fast_forward else None
+        tick = self.tick
         step_start = 0.0
         i = 0
         while i < self.n_actions:
-            got = yield from self._wait_for_action()
-            if not got:
+            if q and (tick is None or q[0].ready <= env.now):
+                self._idle = 0
+            elif tick is None:
+                while not q:
+                    self._wake = env.event()
+                    yield self._wake
+            else:
+                # No action this tick: it costs the tick, and on_idle may do blocking work.
+                tick_start = env.now
+                self._count_idle_tick()
+                if self.on_idle is not None:
+                    work = self.on_idle()
+                    if work is not None:
+                        yield from work
+                rest = tick_start + tick - env.now
+                if rest > 0 and (skip is None or not skip(rest)):
+                    yield timeout(rest)
                 step_start = env.now
                 continue
             a = q.popleft()
             start = self._start_time(a.ready)
-            if start > env.now:
+            if start > env.now and (skip is None or not skip(start - env.now)):
                 yield timeout(start - env.now)
             self._started = i + 1
             if self.on_start is not None:
                 self.on_start(a, i)
             capture(a.capture)
-            fresh(a.fresh)
+            if blends:
+                fresh(a.fresh)
             if self.settle:
                 yield timeout(0)
             e = self.execute(a)
             if mode == "period":
                 e = P
-            yield timeout(e)
+            if skip is None or not skip(e):
+                yield timeout(e)
             if mode == "measured":
                 # Finished when executed: blocking work after it is robot idle time.
                 self._finish(a, i, start, env.now)
@@ -320,7 +353,7 @@ class Robot:
             if mode != "measured":
                 # Commanded until the step ends: at least one period after it began.
                 end = max((step_start if mode == "paced" else start) + P, env.now)
-                if end > env.now:
+                if end > env.now and (skip is None or not skip(end - env.now)):
                     yield timeout(end - env.now)
                 self._finish(a, i, start, end)
             step_start = env.now

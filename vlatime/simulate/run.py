@@ -297,11 +297,12 @@ def _simpy_run(cls, p, run_prof: Profile, actions: int, seed: int, execution: Ex
     pipe.start()
     eng.run(eng.robot.done)
     capture = np.frombuffer(eng.robot.capture, dtype=np.float64)
-    fresh = np.frombuffer(eng.robot.fresh, dtype=np.float64)
+    fresh = np.frombuffer(eng.robot.fresh, dtype=np.float64) if eng.robot.blends else None
     metrics = compute(eng.log, capture, eng.accelerator.busy_ms(), fresh)
     if not keep_log:
         return metrics, None, None, None
-    return metrics, eng.log, capture.copy(), fresh.copy()
+    capture = capture.copy()
+    return metrics, eng.log, capture, capture if fresh is None else fresh.copy()
 
 
 #: The comparison `--pipeline all` runs, in the order of the paper's Table 1:

@@ -23,7 +23,7 @@ runtime (`vlatime.validate`) speaks the same protocols to a real server.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Generator, Optional
 
 import simpy
 
@@ -63,7 +63,7 @@ class StreamRequest:
     False when `norm_exceeded` does."""
 
 
-@dataclass
+@dataclass(slots=True)
 class Mailed:
     """An observation posted to a lerobot-style mailbox."""
 
@@ -119,10 +119,14 @@ class SimServer:
     def chunk(self, obs: int, cycle: int, steps: int, step: str = "expert_step_chunk"):
         """One chunk inference as the client sees it (a process step): returns the `Reply`."""
         eng = self.engine
-        yield from eng.send(cycle, obs)
+        arrived = eng.send(cycle, obs)
+        if arrived is not None:
+            yield arrived
         yield from eng.observe(obs, cycle)
         yield from eng.generate_chunk(obs, cycle, step=step, steps=steps)
-        yield from eng.send(cycle, obs)
+        arrived = eng.send(cycle, obs)
+        if arrived is not None:
+            yield arrived
         return Reply(obs, self.env.now)
 
     # -- streaming ----------------------------------------------------------------------
@@ -190,7 +194,9 @@ class SimServer:
         return goes
 
     def _decline(self, req: StreamRequest):
-        yield from self.engine.send(req.cycle, req.obs)
+        arrived = self.engine.send(req.cycle, req.obs)
+        if arrived is not None:
+            yield arrived
         req.decided.succeed(False)
 
     def _generate_stream(self, req: StreamRequest):
@@ -221,20 +227,41 @@ class SimServer:
 
     # -- mailbox ------------------------------------------------------------------------
 
-    def post(self, box: Mailbox, m: Mailed, cycle: int):
-        """lerobot's blocking SendObservations (a process step): the observation
-        reaches the server's queue of one, and the client waits for the ack."""
-        yield from self.engine.send(cycle, m.obs)
+    def post(self, box: Mailbox, m: Mailed, cycle: int) -> Optional[Generator]:
+        """lerobot's blocking SendObservations: the observation reaches the
+        server's queue of one, and the client waits for the ack. Returns the
+        wait (a process step to run), or None when both legs took no time: the
+        client posts on every tick, so a free post must cost no generator."""
+        there = self.engine.send(cycle, m.obs)
+        if there is not None:
+            return self._post_after(there, box, m, cycle)
+        self._offer(box, m)
+        back = self.engine.send(cycle, m.obs)
+        return None if back is None else self._wait(back)
+
+    def _post_after(self, there: simpy.Event, box: Mailbox, m: Mailed, cycle: int):
+        yield there
+        self._offer(box, m)
+        back = self.engine.send(cycle, m.obs)
+        if back is not None:
+            yield back
+
+    @staticmethod
+    def _wait(event: simpy.Event):
+        yield event
+
+    def _offer(self, box: Mailbox, m: Mailed) -> None:
         if box.offer(m) and self._posted is not None and not self._posted.triggered:
             self._posted.succeed()
-        yield from self.engine.send(cycle, m.obs)
 
     def get_actions(self, box: Mailbox, steps: int, inference_latency: float):
         """lerobot's GetActions (a process step): waits at the server for an
         observation, runs it, answers no sooner than `inference_latency` after
         the question arrived. Returns (the `Mailed` observation, the `Reply`)."""
         eng = self.engine
-        yield from eng.send(-1)
+        arrived = eng.send(-1)
+        if arrived is not None:
+            yield arrived
         asked = self.env.now
         while box.waiting is None:
             self._posted = self.env.event()
@@ -245,5 +272,7 @@ class SimServer:
         pad = asked + inference_latency - self.env.now
         if pad > 0:
             yield self.env.timeout(pad)
-        yield from eng.send(m.obs, m.obs)
+        arrived = eng.send(m.obs, m.obs)
+        if arrived is not None:
+            yield arrived
         return m, Reply(m.obs, self.env.now)

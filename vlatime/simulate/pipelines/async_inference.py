@@ -72,6 +72,7 @@ class SmolVLAAsync(Pipeline):
         self._chunk_size = -1  # lerobot's action_chunk_size: the longest chunk received
         self._must_go = True
         robot = self.robot
+        robot.blends = True
         robot.tick = world.action_period_ms()
         robot.after_step = self._after_step
         robot.on_idle = self._maybe_observe

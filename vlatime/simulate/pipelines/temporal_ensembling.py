@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from operator import mul
 from typing import Optional
 
 from pydantic import Field
@@ -39,6 +40,7 @@ class TemporalEnsembling(Pipeline):
     Params = TEParams
 
     def start(self) -> None:
+        self.robot.blends = True
         self.env.process(self._client())
 
     def _client(self):
@@ -46,7 +48,11 @@ class TemporalEnsembling(Pipeline):
         steps = denoise_steps(world.profile.stages, self.params)
         chunk = self.params.chunk
         weights = [math.exp(-self.params.m * i) for i in range(chunk)]
-        # (capture, reply, the step its chunk starts at), oldest first
+        # The weights and their sum for each number of chunks still predicting.
+        ensemble = [(weights[:n], sum(weights[:n])) for n in range(chunk + 1)]
+        # Oldest first: the captures of the chunks still predicting step k, and
+        # (reply, the step its chunk starts at) for each.
+        captures: deque = deque(maxlen=chunk)
         sources: deque = deque(maxlen=chunk)
         k = 0
         while True:
@@ -55,20 +61,20 @@ class TemporalEnsembling(Pipeline):
             obs = world.new_obs()
             capture = world.capture(obs)
             reply = yield from self.server.chunk(obs, k, steps)
-            sources.append((capture, reply, k))
-            robot.push(self._blend(sources, weights, k, reply))
+            captures.append(capture)
+            sources.append((reply, k))
+            robot.push(self._blend(captures, sources, ensemble[len(captures)], k, reply))
             k += 1
 
     @staticmethod
-    def _blend(sources, weights, k: int, reply) -> Action:
-        # sources[0] is the oldest chunk still predicting step k: weight exp(0).
-        w = weights[: len(sources)]
-        total = sum(w)
-        capture = sum(wi * c for wi, (c, _, _) in zip(w, sources)) / total
+    def _blend(captures, sources, ensemble, k: int, reply) -> Action:
+        # captures[0] is the oldest chunk still predicting step k: weight exp(0).
+        w, total = ensemble
+        capture = sum(map(mul, w, captures)) / total
         values = None
         if reply.actions is not None:
-            values = sum(wi * r.actions[k - j] for wi, (_, r, j) in zip(w, sources)) / total
-        return Action(reply.obs, reply.at, capture, fresh=sources[-1][0], values=values)
+            values = sum(wi * r.actions[k - j] for wi, (r, j) in zip(w, sources)) / total
+        return Action(reply.obs, reply.at, capture, fresh=captures[-1], values=values)
 
     @classmethod
     def closed_form(cls, stages: Stages, params, execution: Execution) -> Optional[cf.ClosedForm]:
