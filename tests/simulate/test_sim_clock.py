@@ -14,6 +14,11 @@ from vlatime.simulate.run import simulate
 from vlatime.timeline.events import EventLog
 
 
+def test_a_clock_made_with_fast_forward_off_has_no_skip(monkeypatch):
+    monkeypatch.setattr(SimClock, "fast_forward", False)
+    assert SimClock().skip is None
+
+
 def test_skip_moves_the_clock_when_nothing_is_scheduled():
     env = SimClock()
     assert env.skip(2.5) and env.now == 2.5
@@ -65,7 +70,7 @@ def test_skip_inside_a_process_keeps_the_order_of_what_follows():
 def test_an_action_arriving_as_the_robot_finishes_is_there_at_its_finish(fast_forward, monkeypatch):
     # The pusher's wake-up at 1.0 was scheduled before the robot's: it runs first,
     # so at action 0's finish the next action is queued. Skipping the tie would not see it.
-    monkeypatch.setattr(Robot, "fast_forward", fast_forward)
+    monkeypatch.setattr(SimClock, "fast_forward", fast_forward)
     env = SimClock()
     robot = Robot(env, EventLog(), None, 2, draw=lambda: 1.0)
     seen = []
@@ -99,18 +104,18 @@ def test_a_run_that_skips_is_the_run_that_does_not(prof, np_, seed, n, execute, 
     try:
         fast = simulate(name, prof, **kw)
     except Exception as e:  # noqa: BLE001 - the same error must come from both
-        Robot.fast_forward = False
+        SimClock.fast_forward = False
         try:
             with pytest.raises(type(e)):
                 simulate(name, prof, **kw)
         finally:
-            Robot.fast_forward = True
+            SimClock.fast_forward = True
         return
-    Robot.fast_forward = False
+    SimClock.fast_forward = False
     try:
         slow = simulate(name, prof, **kw)
     finally:
-        Robot.fast_forward = True
+        SimClock.fast_forward = True
     assert_same_run(fast, slow, keep_log)
 
 

@@ -110,7 +110,8 @@ class Accelerator:
         if self._active == 0:
             self._since = t0
         self._active += 1
-        if t > env.now:
+        skip = getattr(env, "skip", None)  # exact: see SimClock
+        if t > env.now and (skip is None or not skip(t - env.now)):
             yield env.timeout(t - env.now)
         self._active -= 1
         if self._active == 0:

@@ -22,8 +22,14 @@ from simpy.core import BoundClass
 class SimClock(simpy.Environment):
     """`simpy.Environment` with `skip` (see the module docstring)."""
 
+    fast_forward = True
+    """Whether clocks made from now on offer `skip` (None where not): off only
+    to check that a run is the same without it."""
+
     def __init__(self, initial_time: float = 0) -> None:
         super().__init__(initial_time)
+        if not self.fast_forward:
+            self.skip = None
         # SimPy binds env.timeout, env.event, ... to the instance, for speed, but
         # only those its instance's own class defines: a subclass would build a
         # bound method on every call.

@@ -79,9 +79,6 @@ class Action:
 class Robot:
     """Executes actions from its queue in the chosen execution mode (see the module docstring)."""
 
-    fast_forward = True
-    """Skip the waits nothing can interrupt, where the clock can (`SimClock.skip`):
-    the same run, faster. Off only to check that it is the same."""
 
     def __init__(
         self,
@@ -251,7 +248,7 @@ class Robot:
         execute, draw = self.execute, self.draw
         watch, calls = self._watch, self._calls
         # The simulator's clock may skip a wait that nothing can interrupt (exact: see SimClock).
-        skip = getattr(env, "skip", None) if self.fast_forward else None
+        skip = getattr(env, "skip", None)
         n = self.n_actions
         i = 0
         while i < n:
@@ -302,7 +299,7 @@ class Robot:
         capture, fresh = self.capture.append, self._fresh.append
         blends = self.blends
         mode, P = self.mode, self.period_ms
-        skip = getattr(env, "skip", None) if self.fast_forward else None
+        skip = getattr(env, "skip", None)
         tick = self.tick
         step_start = 0.0
         i = 0

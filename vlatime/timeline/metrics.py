@@ -224,6 +224,8 @@ def _join(s: np.ndarray, e: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.n
     if s.size < 2:
         return s.copy(), e.copy(), c.copy()
     joins = (s[1:] == e[:-1]) & (c[1:] == c[:-1])
+    if not joins.any():  # a log that kept one span per run: copies are cheaper than a gather
+        return s.copy(), e.copy(), c.copy()
     keep = np.concatenate([[True], ~joins])  # each kept span starts a run
     last = np.concatenate([np.flatnonzero(keep)[1:] - 1, [s.size - 1]])
     return s[keep], e[last], c[keep]

@@ -44,6 +44,13 @@ def simulate_vector(pipeline: str, params, profile, n: int, seed: int, execution
                     jit: Optional[bool] = None) -> Optional[VectorResult]:
     """Run a covered pipeline (validated parameters, the profile as run, the
     resolved execution); None where SimPy must order simultaneous events."""
+    from vlatime.simulate.vector.pages import small_pages
+
+    with small_pages():
+        return _simulate(pipeline, params, profile, n, seed, execution, keep_log, jit)
+
+
+def _simulate(pipeline, params, profile, n, seed, execution, keep_log, jit) -> Optional[VectorResult]:
     from vlatime.simulate.vector.jit import kernels, use_jit
     from vlatime.simulate.vector.pipelines import run_pipeline
 
