@@ -11,6 +11,7 @@ numpy call per latency would dominate its run time.
 from __future__ import annotations
 
 import math
+from itertools import chain, repeat
 from typing import Annotated, Iterator, Literal, Union
 
 import numpy as np
@@ -41,9 +42,9 @@ class _Dist(BaseModel):
         raise NotImplementedError
 
     def stream(self, rng: np.random.Generator) -> Iterator[float]:
-        """An endless iterator of samples, drawn from `rng` in blocks."""
-        while True:
-            yield from self.sample(rng, _BLOCK).tolist()
+        """An endless iterator of samples, drawn from `rng` in blocks. (Iterated
+        in C between blocks: the simulator draws one per simulated stage.)"""
+        return chain.from_iterable(self.sample(rng, _BLOCK).tolist() for _ in repeat(None))
 
     def describe(self) -> str:  # pragma: no cover - overridden
         raise NotImplementedError
@@ -67,9 +68,7 @@ class Constant(_Dist):
         return np.full(n, self.value_ms)
 
     def stream(self, rng):
-        v = self.value_ms
-        while True:
-            yield v
+        return repeat(self.value_ms)
 
     def describe(self) -> str:
         return f"{self.value_ms:g} ms"
