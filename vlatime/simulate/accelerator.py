@@ -56,6 +56,7 @@ class Accelerator:
         self.log = log
         self.concurrent = concurrent
         self.detailed = detailed
+        self._skip = getattr(env, "skip", None)  # the simulator's clock skips what nothing interrupts (exact)
         # Time with at least one stage running, kept as the run goes: the union
         # of millions of spans would cost far more to recover from the log.
         self._active = 0
@@ -110,7 +111,7 @@ class Accelerator:
         if self._active == 0:
             self._since = t0
         self._active += 1
-        skip = getattr(env, "skip", None)  # exact: see SimClock
+        skip = self._skip
         if t > env.now and (skip is None or not skip(t - env.now)):
             yield env.timeout(t - env.now)
         self._active -= 1

@@ -105,6 +105,7 @@ class RealTimeChunking(Pipeline):
         self._cycle = 0
         self._busy = False
         if self.params.mode == "realtime":
+            self._low = self.params.chunk - self.params.s  # Algorithm 1 infers once the queue is this short
             self.robot.on_start = self._maybe_infer
             self.env.process(self._realtime(0))
         else:
@@ -115,7 +116,7 @@ class RealTimeChunking(Pipeline):
     # -- realtime: Algorithm 1 ---------------------------------------------------------
 
     def _maybe_infer(self, action, index) -> None:
-        if not self._busy and len(self.robot.queue) <= self.params.chunk - self.params.s:
+        if not self._busy and len(self.robot.queue) <= self._low:
             self.env.process(self._realtime(self.robot.started))
 
     def _realtime(self, started_at: int):
@@ -130,7 +131,7 @@ class RealTimeChunking(Pipeline):
         frozen = robot.started - started_at  # executed from the old chunk meanwhile
         robot.replace(chunk_actions(reply, capture, min(frozen, self.params.chunk), self.params.chunk))
         self._busy = False
-        if len(robot.queue) <= self.params.chunk - self.params.s:
+        if len(robot.queue) <= self._low:
             self.env.process(self._realtime(robot.started))
 
     # -- paper: halt after d frozen actions --------------------------------------------
