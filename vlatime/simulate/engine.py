@@ -7,10 +7,11 @@ and how arriving actions enter the robot's queue. It reaches the world only
 through what this class offers (`env`, `robot`, `server`, `rng`, `new_obs`,
 `capture`), which the runtime offers too, so the same rules drive a real robot.
 
-Design for speed: a simulated action costs one SimPy timeout on the robot,
-plus a wait only when its action is not ready. Generation of a run of actions
-holds the accelerator once for all of them and hands the robot their ready
-times, so the robot needs no event per generated action.
+Design for speed: a simulated action costs at most one SimPy timeout on the
+robot (none where the clock can skip it, see `clock`), plus a wait only when
+its action is not ready. Generation of a run of actions holds the accelerator
+once for all of them and hands the robot their ready times, so the robot
+needs no event per generated action.
 """
 
 from __future__ import annotations
@@ -20,46 +21,14 @@ from typing import Callable, Optional
 import numpy as np
 import simpy
 
-from vlatime.profile.distributions import Constant
-from vlatime.profile.schema import STAGES, Profile
+from vlatime.profile.schema import Profile
 from vlatime.simulate import saliency
 from vlatime.simulate.accelerator import Accelerator
 from vlatime.simulate.clock import SimClock
 from vlatime.simulate.robot import Robot
 from vlatime.simulate.server import SimServer
+from vlatime.simulate.streams import stage_distributions, stream_seeds
 from vlatime.timeline.events import GENERATE, OBSERVE, TRANSPORT, EventLog
-
-#: Stages whose random streams come first, in this order: adding a stage later
-#: must not change the streams (and so the results) of the stages before it.
-_STREAM_ORDER = ("observe", "expert_step", "expert_step_chunk", "execute", "predictor", "transport", "guided_step")
-
-
-def stream_seeds(seed: int) -> tuple[np.random.SeedSequence, dict[str, np.random.SeedSequence]]:
-    """The seeds of a run: the pipeline's decision stream, and one per stage
-    (those of `_STREAM_ORDER` first, in that order, then the rest)."""
-    later = [s for s in STAGES if s not in _STREAM_ORDER]
-    seeds = np.random.SeedSequence(seed).spawn(len(_STREAM_ORDER) + 1 + len(later))
-    streams = dict(zip(_STREAM_ORDER, seeds))
-    streams.update(zip(later, seeds[len(_STREAM_ORDER) + 1:]))
-    return seeds[len(_STREAM_ORDER)], streams
-
-
-def stage_distributions(profile: Profile, transport_ms: Optional[float] = None) -> dict:
-    """The distribution each stage draws from, for the stages the profile has
-    (`expert_step_chunk` falls back to `expert_step`; a pipeline's `transport`
-    setting replaces the profile's)."""
-    st = profile.stages
-    out = {}
-    for name in STAGES:
-        dist = getattr(st, name)
-        if name == "expert_step_chunk":
-            dist = st.chunk_step()
-        elif name == "transport" and transport_ms is not None:
-            dist = Constant(value_ms=transport_ms)
-        if dist is not None:  # guided_step and observe_vision are optional
-            out[name] = dist
-    return out
-
 
 class Engine:
     """The simulated world (see the module docstring).

@@ -16,7 +16,6 @@ import numpy as np
 from pydantic import ValidationError
 
 from vlatime.simulate.closed_form import ClosedForm
-from vlatime.simulate.engine import Engine
 from vlatime.errors import VlatimeError, first_error
 from vlatime.timeline.events import EventLog
 from vlatime.timeline.metrics import Metrics, compute
@@ -291,6 +290,8 @@ def simulate(
 def _simpy_run(cls, p, run_prof: Profile, actions: int, seed: int, execution: Execution, keep_log: bool):
     """The SimPy engine's run: (metrics, log, capture, fresh), the last three
     only with `keep_log`."""
+    from vlatime.simulate.engine import Engine  # not on the vector engine's path
+
     eng = Engine(run_prof, int(actions), seed=seed, transport_ms=p.transport, detailed=keep_log,
                  execution=execution.mode, period_ms=execution.period_ms)
     pipe = cls(eng, p)

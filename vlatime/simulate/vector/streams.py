@@ -17,7 +17,7 @@ import numpy as np
 from vlatime.profile.distributions import _BLOCK, Constant
 from vlatime.profile.schema import Profile
 from vlatime.simulate import saliency
-from vlatime.simulate.engine import stage_distributions, stream_seeds
+from vlatime.simulate.streams import stage_distributions, stream_seeds
 
 #: The kernels' stream slots (see `primitives.OBS` ...); "step" is the
 #: pipeline's denoising or expert step stage.

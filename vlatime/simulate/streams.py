@@ -1,0 +1,47 @@
+"""A run's random streams: one seed per stage and one for the pipeline's
+decisions, and the distribution each stage draws from.
+
+Both engines take their streams from here (the SimPy engine draws them one
+at a time, the vector engine in blocks ahead), which is what lets them agree
+to the bit.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from vlatime.profile.distributions import Constant
+from vlatime.profile.schema import STAGES, Profile
+
+#: Stages whose random streams come first, in this order: adding a stage later
+#: must not change the streams (and so the results) of the stages before it.
+_STREAM_ORDER = ("observe", "expert_step", "expert_step_chunk", "execute", "predictor", "transport", "guided_step")
+
+
+def stream_seeds(seed: int) -> tuple[np.random.SeedSequence, dict[str, np.random.SeedSequence]]:
+    """The seeds of a run: the pipeline's decision stream, and one per stage
+    (those of `_STREAM_ORDER` first, in that order, then the rest)."""
+    later = [s for s in STAGES if s not in _STREAM_ORDER]
+    seeds = np.random.SeedSequence(seed).spawn(len(_STREAM_ORDER) + 1 + len(later))
+    streams = dict(zip(_STREAM_ORDER, seeds))
+    streams.update(zip(later, seeds[len(_STREAM_ORDER) + 1:]))
+    return seeds[len(_STREAM_ORDER)], streams
+
+
+def stage_distributions(profile: Profile, transport_ms: Optional[float] = None) -> dict:
+    """The distribution each stage draws from, for the stages the profile has
+    (`expert_step_chunk` falls back to `expert_step`; a pipeline's `transport`
+    setting replaces the profile's)."""
+    st = profile.stages
+    out = {}
+    for name in STAGES:
+        dist = getattr(st, name)
+        if name == "expert_step_chunk":
+            dist = st.chunk_step()
+        elif name == "transport" and transport_ms is not None:
+            dist = Constant(value_ms=transport_ms)
+        if dist is not None:  # guided_step and observe_vision are optional
+            out[name] = dist
+    return out
