@@ -7,13 +7,19 @@ module imports them (which registers them on the app) and turns every
 
 from __future__ import annotations
 
+import os
 import sys
 
-import typer
+# vlatime uses no pydantic plugin, and looking for one reads the entry points of
+# every installed package: 17 ms of a 0.3 s start-up beside torch and transformers.
+# A user who sets the variable (to load a plugin by name, say) keeps their value.
+os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
 
-from cli import plot, profile, report, serve, simulate, sweep, validate, whatif  # noqa: F401  (registers the commands)
-from cli.app import app
-from vlatime.errors import VlatimeError
+import typer  # noqa: E402
+
+from cli import plot, profile, report, serve, simulate, sweep, validate, whatif  # noqa: F401,E402  (registers the commands)
+from cli.app import app  # noqa: E402
+from vlatime.errors import VlatimeError  # noqa: E402
 
 
 def _click_exceptions():
