@@ -236,8 +236,8 @@ class Robot:
 
     def _run_measured(self):
         """`_run_general` for the common case, `measured` with nothing blocking:
-        the same steps in the same order, inlined, as one
-        simulated action is the hot path of every run."""
+        the same steps in the same order, inlined, as one simulated action is
+        the hot path of every run."""
         env, q = self.env, self.queue
         timeout = env.timeout
         capture = self.capture.append
