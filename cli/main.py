@@ -11,7 +11,7 @@ import os
 import sys
 
 # vlatime uses no pydantic plugin, and looking for one reads the entry points of
-# every installed package: 17 ms of a 0.3 s start-up beside torch and transformers.
+# every installed package: 5-7 ms of simulate's first call beside torch and transformers.
 # A user who sets the variable (to load a plugin by name, say) keeps their value.
 os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
 

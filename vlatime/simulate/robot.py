@@ -79,7 +79,6 @@ class Action:
 class Robot:
     """Executes actions from its queue in the chosen execution mode (see the module docstring)."""
 
-
     def __init__(
         self,
         env: simpy.Environment,
@@ -296,8 +295,8 @@ class Robot:
     def _run_general(self):
         env, q = self.env, self.queue
         timeout = env.timeout
-        capture, fresh = self.capture.append, self._fresh.append
-        blends = self.blends
+        capture = self.capture.append
+        fresh = self._fresh.append if self.blends else None
         mode, P = self.mode, self.period_ms
         skip = getattr(env, "skip", None)
         tick = self.tick
@@ -331,7 +330,7 @@ class Robot:
             if self.on_start is not None:
                 self.on_start(a, i)
             capture(a.capture)
-            if blends:
+            if fresh is not None:
                 fresh(a.fresh)
             if self.settle:
                 yield timeout(0)

@@ -235,14 +235,12 @@ class SimServer:
         there = self.engine.send(cycle, m.obs)
         if there is not None:
             return self._post_after(there, box, m, cycle)
-        self._offer(box, m)
-        back = self.engine.send(cycle, m.obs)
+        back = self._arrive(box, m, cycle)
         return None if back is None else self._wait(back)
 
     def _post_after(self, there: simpy.Event, box: Mailbox, m: Mailed, cycle: int):
         yield there
-        self._offer(box, m)
-        back = self.engine.send(cycle, m.obs)
+        back = self._arrive(box, m, cycle)
         if back is not None:
             yield back
 
@@ -250,9 +248,11 @@ class SimServer:
     def _wait(event: simpy.Event):
         yield event
 
-    def _offer(self, box: Mailbox, m: Mailed) -> None:
+    def _arrive(self, box: Mailbox, m: Mailed, cycle: int) -> Optional[simpy.Event]:
+        """The observation reaches the mailbox; returns the ack's leg back (None: no time)."""
         if box.offer(m) and self._posted is not None and not self._posted.triggered:
             self._posted.succeed()
+        return self.engine.send(cycle, m.obs)
 
     def get_actions(self, box: Mailbox, steps: int, inference_latency: float):
         """lerobot's GetActions (a process step): waits at the server for an

@@ -6,7 +6,7 @@ a Firecracker guest with free-page reporting), a huge page tends to come
 from memory the host has taken back, and touching it first costs a fault on
 the host for every 4 KB inside it. Measured here, in fresh processes: filling
 a new 280 MB array took 0.11-1.5 s with the advice and 0.12 s without, and
-`simulate("sync", actions=10**7)` took 1.25-2.56 s with it and 0.78-0.82 s
+`simulate("sync", actions=10**7)` took 1.25-2.56 s with it and 0.76-1.11 s
 without. The kernels walk their arrays in order, so small pages cost them
 nothing that showed.
 """
