@@ -60,8 +60,9 @@ def _heavy(modules: set[str]) -> list[str]:
         ["simulate", "--pipeline", "afm", "--actions", "300", "--format", "json"],
         ["simulate", "--pipeline", "sync", "--actions", "300", "--format", "json", "--deterministic"],
         ["simulate", "--pipeline", "afm", "--actions", "300", "--format", "json", "--network", "wifi6"],
+        ["fleet", "--pipeline", "afm+aeo:2,sync", "--robots", "1..3", "--actions", "100", "--format", "json"],
     ],
-    ids=["import", "help", "simulate-json", "simulate-sync-json", "simulate-network-json"],
+    ids=["import", "help", "simulate-json", "simulate-sync-json", "simulate-network-json", "fleet-json"],
 )
 def test_start_up_loads_no_heavy_library(argv):
     mods = _modules_after(argv)

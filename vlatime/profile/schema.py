@@ -22,6 +22,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from vlatime.atomic import write_text
 from vlatime.checks import regular_file
 from vlatime.errors import VlatimeError, first_error
+from vlatime.profile import batch
+from vlatime.profile.batch import BATCH_STAGES, MAX_BATCH
 from vlatime.profile.distributions import Constant, Distribution
 
 SCHEMA_VERSION = 1
@@ -40,6 +42,8 @@ STAGES = (
     "observe_vision",
 )
 """Latency stages a profile can hold (`denoise_steps` is a count, kept beside them)."""
+
+BatchSize = Annotated[int, Field(ge=1, le=MAX_BATCH)]
 
 
 class _Strict(BaseModel):
@@ -116,17 +120,23 @@ class Stages(_Strict):
     transport: Distribution = Field(default_factory=lambda: Constant(value_ms=0.0))
     guided_step: Optional[Distribution] = None
     observe_vision: Optional[Distribution] = None
+    batch: dict[Literal[BATCH_STAGES], dict[BatchSize, Distribution]] = Field(
+        default_factory=dict,
+        description="per model stage, its latency for a batch of B passes at each measured B "
+        "(`vlatime.profile.batch`); optional",
+    )
 
     def chunk_step(self) -> Distribution:
         return self.expert_step_chunk if self.expert_step_chunk is not None else self.expert_step
 
     def deterministic(self) -> Stages:
         """The same stages with every distribution replaced by its mean."""
-        upd = {}
+        upd: dict[str, Any] = {}
         for name in STAGES:
             d = getattr(self, name)
             if d is not None:
                 upd[name] = Constant(value_ms=d.mean())
+        upd["batch"] = {k: {b: Constant(value_ms=d.mean()) for b, d in c.items()} for k, c in self.batch.items()}
         return self.model_copy(update=upd)
 
 
@@ -153,8 +163,15 @@ class Profile(_Strict):
     def deterministic(self) -> Profile:
         return self.model_copy(update={"stages": self.stages.deterministic()})
 
+    def batch_cost(self, stage: str, B: int) -> Distribution:
+        """The latency of one pass of `stage` over a batch of `B` (`vlatime.profile.batch`):
+        interpolated between the sizes measured, never beyond the largest."""
+        return batch.batch_cost(self, stage, B)
+
     def to_json(self) -> str:
-        return self.model_dump_json(indent=2, exclude_none=False) + "\n"
+        # a profile without batch curves is written as before they existed
+        skip = None if self.stages.batch else {"stages": {"batch"}}
+        return self.model_dump_json(indent=2, exclude_none=False, exclude=skip) + "\n"
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write atomically (temporary file, then rename)."""
