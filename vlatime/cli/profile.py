@@ -37,6 +37,9 @@ def profile_command(
         "--cameras",
         help="with --env lift: render the cameras in observe, or fixed frames (as vlatime validate's client sends)",
     ),
+    batch: Optional[str] = typer.Option(
+        None, "--batch", help="also time each model stage over batches of these sizes, e.g. 1,2,4,8 or 1..8"
+    ),
 ) -> None:
     """Time observe, expert steps, RTC guided step, predictor and execute on real components (or a live server)."""
     from vlatime.commands.profile import profile_main
@@ -56,4 +59,5 @@ def profile_command(
         fmt=fmt,
         server=server,
         cameras=cameras,
+        batch=batch,
     )

@@ -30,21 +30,24 @@ def profile_main(
     fmt: str = "table",
     server: Optional[str] = None,
     cameras: str = "render",
+    batch: Optional[str] = None,
 ) -> None:
     """Everything `vlatime profile` does: validate, then describe or measure and write, and print;
     with `server` (a ws:// URL), profile that running policy server instead (`profile.live`)."""
     one_of("format", fmt, FORMATS)
     if server is not None:
-        if model is not None or describe:
-            raise VlatimeError("--server profiles a running server: give it without --model and --describe")
+        if model is not None or describe or batch is not None:
+            raise VlatimeError("--server profiles a running server: give it without --model, --describe and --batch")
         return live_main(server, samples, warmup, out, fmt)
     if model is None:
         raise VlatimeError("--model is required (or --server ws://HOST:PORT to profile a running policy server)")
     if describe:
+        if batch is not None:
+            raise VlatimeError("--describe builds nothing, so it times no batch: give it without --batch")
         print(describe_table(counts(model, preset), fmt), end="")
         return
     profile, path = run(
-        request(model, preset, device, dtype, samples, warmup, threads, stages, env, out, cameras=cameras)
+        request(model, preset, device, dtype, samples, warmup, threads, stages, env, out, cameras=cameras, batch=batch)
     )
     print(profile_summary(profile, summary(profile), path, fmt), end="")
 

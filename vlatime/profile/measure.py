@@ -25,9 +25,11 @@ from vlatime.checks import one_of, require, whole_number
 from vlatime.components.policies.presets import MODELS, PRESET_NAMES, PolicySpec, spec
 from vlatime.dtypes import pick_dtype
 from vlatime.errors import VlatimeError
+from vlatime.profile.batched import curves, parse_batch, samples, time_batches
 from vlatime.profile.distributions import Constant, fit
 from vlatime.profile.machine import accelerator, cpu_model, cuda_available, load_average, versions
 from vlatime.profile.notes import (
+    BATCH_NOTE,
     EXECUTE_LIFT_NOTE,
     EXECUTE_NONE_NOTE,
     OBSERVE_FIXED_NOTE,
@@ -82,6 +84,8 @@ class ProfileRequest:
     out: Optional[Path] = None
     seed: int = 0
     cameras: str = "render"
+    #: Batch sizes to time each model stage at (`profile.batched`); empty: none.
+    batch: tuple[int, ...] = ()
 
     @property
     def output_path(self) -> Path:
@@ -143,6 +147,7 @@ def request(
     out: Optional[str | os.PathLike] = None,
     seed: int = 0,
     cameras: str = "render",
+    batch: Optional[str | Sequence[int]] = None,
 ) -> ProfileRequest:
     """Check every option and resolve `device=auto` and `dtype=auto`; raises `VlatimeError` on bad input.
 
@@ -163,6 +168,7 @@ def request(
     if threads is not None and threads < 1:
         raise VlatimeError(f"--threads must be at least 1, got {threads}")
     chosen = _chosen_stages(stages)
+    sizes = parse_batch(batch, chosen)
     require("torch", "profile")
     require("transformers", "profile")
     if env == "lift":
@@ -184,6 +190,7 @@ def request(
         out=Path(out) if out is not None else None,
         seed=seed,
         cameras=cameras,
+        batch=sizes,
     )
 
 
@@ -204,10 +211,9 @@ def _policy(req: ProfileRequest, policy, notes: list[str]):
     return policy
 
 
-def _timed_stages(
-    req: ProfileRequest, policy, bar: StageBars, notes: list[str]
-) -> tuple[dict[str, StageTiming], float]:
-    """Every requested stage's timing, and the control period (the simulator's, or 20 Hz)."""
+def _timed_stages(req: ProfileRequest, policy, bar: StageBars, notes: list[str]) -> tuple[dict, dict, float]:
+    """Every requested stage's timing, each batch stage's at every `--batch` size, and the
+    control period (the simulator's, or 20 Hz)."""
     sim = None
     if req.env == "lift":
         from vlatime.components.lift import LiftExecution
@@ -227,6 +233,7 @@ def _timed_stages(
             render=req.cameras == "render",
         )
         timings = time_stages(bench, req.stages)
+        batches = time_batches(bench, req.stages, req.batch) if req.batch else {}
     finally:
         if sim is not None:
             sim.close()
@@ -240,7 +247,9 @@ def _timed_stages(
     notes.append(TRANSPORT_MEASURED_NOTE.format(chunk=policy.spec.chunk) if "transport" in timings else TRANSPORT_NOTE)
     if "predictor" in timings or "observe_vision" in timings:
         notes.append(PREDICTOR_NOTE)
-    return timings, sim.control_period_ms if sim is not None else CONTROL_PERIOD_MS
+    if batches:
+        notes.append(BATCH_NOTE.format(sizes=",".join(map(str, req.batch))))
+    return timings, batches, sim.control_period_ms if sim is not None else CONTROL_PERIOD_MS
 
 
 def _machine_notes(timings: dict[str, StageTiming], threads: int, load_before: Optional[float]) -> list[str]:
@@ -273,9 +282,9 @@ def measure(req: ProfileRequest, progress: bool = True, policy=None) -> Profile:
         why = f"; {req.dtype_reason}" if req.dtype_reason else ""
         bar.note(f"building {req.model} {req.preset} ({req.dtype}, {req.device}{why}) with random weights")
         policy = _policy(req, policy, notes)
-        timings, control_period_ms = _timed_stages(req, policy, bar, notes)
+        timings, batches, control_period_ms = _timed_stages(req, policy, bar, notes)
         notes += _machine_notes(timings, torch.get_num_threads(), load_before)
-    return _profile(req, timings, control_period_ms, notes)
+    return _profile(req, timings, control_period_ms, notes, batches)
 
 
 def _tokens(s: PolicySpec) -> dict[str, int]:
@@ -291,9 +300,7 @@ def _tokens(s: PolicySpec) -> dict[str, int]:
     }
 
 
-def _profile(
-    req: ProfileRequest, timings: dict[str, StageTiming], control_period_ms: float, notes: list[str]
-) -> Profile:
+def _profile(req: ProfileRequest, timings: dict, control_period_ms: float, notes: list[str], batches=None) -> Profile:
     import torch
 
     from vlatime.components import describe
@@ -321,10 +328,10 @@ def _profile(
             warmup=req.warmup,
             notes=" ".join(notes),
         ),
-        stages=_stages(s.denoise_steps, timings, control_period_ms),
+        stages=_stages(s.denoise_steps, timings, control_period_ms).model_copy(update={"batch": curves(batches or {})}),
         control_period_ms=control_period_ms,
-        raw_samples={k: v.samples_ms for k, v in timings.items()},
-        warmup_samples={k: v.warmup_ms for k, v in timings.items() if v.warmup_ms},
+        raw_samples=samples(timings, batches or {}),
+        warmup_samples=samples(timings, batches or {}, "warmup_ms"),
     )
 
 

@@ -29,3 +29,8 @@ EXECUTE_NONE_NOTE = (
     "Execute: no simulator (--env none): constant one control period (50 ms at 20 Hz), as on a real robot. "
     "Observe: synthetic 224x224 camera frames (no capture), preprocessing and the prefix pass."
 )
+BATCH_NOTE = (
+    "Batch curves (stages.batch, --batch {sizes}): each model stage timed as one pass over B robots at once "
+    "(B synthetic observations with fixed 224x224 frames and no capture, B KV caches from their batched prefix "
+    "pass, B members' action tokens in lockstep), with the stages' samples and warm-up; raw samples as stage@B<B>."
+)

@@ -157,7 +157,8 @@ class Pi05(VLAPolicy):
         # image features as `get_image_features` projects them (unscaled), then the
         # prompt through Gemma's scaled embedding (x sqrt(width)), exactly what
         # PaliGemma's own merge puts in the image placeholders and text slots.
-        img = embeddings.reshape(1, -1, self.spec.vlm.width)
+        # B observations: text_ids has one row each, their images' embeddings come in member order.
+        img = embeddings.reshape(text_ids.shape[0], -1, self.spec.vlm.width)
         lang = self.vlm.get_input_embeddings()(text_ids)
         h = torch.cat([img.to(lang.dtype), lang], dim=1)
         # token_type_ids 0 everywhere: the whole prefix attends bidirectionally, as openpi's prefix-LM mask.

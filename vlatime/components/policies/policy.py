@@ -62,8 +62,9 @@ class VLAPolicy(nn.Module):
 
     def prefix_pass(self, embeddings: torch.Tensor, text_ids: torch.Tensor, state: torch.Tensor) -> PrefixKV:
         """The language-model prefix pass over image embeddings (n, tokens, width) from
-        `embed_images`, prompt ids (1, text_tokens) and the state (1, action_dim):
-        never runs the vision tower."""
+        `embed_images`, prompt ids (B, text_tokens) and the state (B, action_dim):
+        never runs the vision tower. B observations (`batched.prefix_many`) give a
+        cache of B rows, their n = B x images embeddings in member order."""
         raise NotImplementedError
 
     def velocity(self, x: torch.Tensor, t: torch.Tensor, kv: PrefixKV) -> torch.Tensor:

@@ -150,10 +150,11 @@ class SmolVLA(VLAPolicy):
 
     def prefix_pass(self, embeddings: torch.Tensor, text_ids: torch.Tensor, state: torch.Tensor) -> PrefixKV:
         text_model = self.vlm.text_model
-        img = embeddings.reshape(1, -1, self.spec.vlm.width)
+        b = text_ids.shape[0]  # B observations, their images' embeddings in member order
+        img = embeddings.reshape(b, -1, self.spec.vlm.width)
         lang = text_model.embed_tokens(text_ids)
         lang = lang * math.sqrt(lang.shape[-1])
-        st = self.state_proj(state).view(1, 1, -1)
+        st = self.state_proj(state).view(b, 1, -1)
         h = torch.cat([img, lang, st], dim=1)
         L = h.shape[1]
         # Images and prompt see each other; the state token (last) sees all, nobody sees it.
