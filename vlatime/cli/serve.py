@@ -24,6 +24,12 @@ def serve_command(
     log: Optional[str] = typer.Option(None, "--log", help="append every span to this JSON Lines log"),
     lanes: str = typer.Option("shared", "--lanes", help="shared (one accelerator lane) or per-stage"),
     seed: int = typer.Option(0, "--seed", help="seed of the random weights"),
+    batching: str = typer.Option(
+        "fifo",
+        "--batching",
+        help="fifo (one piece at a time), static:B:TIMEOUT_MS or continuous[:B] (batch pieces of one kind across "
+        "connections)",
+    ),
     max_frame_mb: Optional[float] = typer.Option(None, "--max-frame-mb", help="largest request frame, MiB [8]"),
     max_image_side: Optional[int] = typer.Option(
         None, "--max-image-side", help="largest camera frame side, pixels [1024]"
@@ -59,6 +65,7 @@ def serve_command(
         log=log,
         lanes=lanes,
         seed=seed,
+        batching=batching,
         max_frame_mb=max_frame_mb,
         max_image_side=max_image_side,
         max_sessions=max_sessions,

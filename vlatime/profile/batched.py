@@ -26,7 +26,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Callable, Iterator, Sequence
 
 from vlatime.errors import VlatimeError
-from vlatime.profile.batch import BATCH_STAGES
+from vlatime.profile.batch import BATCH_STAGES, MAX_BATCH
 from vlatime.profile.distributions import Distribution, fit
 from vlatime.profile.timing import StageTiming
 
@@ -37,17 +37,42 @@ if TYPE_CHECKING:
 RAW_KEY = "{stage}@B{batch}"
 
 
-def parse_batch(batch, stages: Sequence[str] = BATCH_STAGES) -> tuple[int, ...]:
-    """`--batch` checked: sizes such as `1,2,4,8` or `1..8` (as `vlatime whatif --batch`; a
-    list of ints too), and a batch stage among `stages`; None: no sizes."""
+#: The most batch sizes one curve holds.
+MAX_SIZES = 64
+
+
+def check_batch(batch) -> int:
+    if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= MAX_BATCH:
+        raise VlatimeError(f"a batch size is a whole number from 1 to {MAX_BATCH}, got {batch!r}")
+    return batch
+
+
+def parse_sizes(text: str) -> list[int]:
+    """Batch sizes: `1,2,4,8`, or `lo..hi` (every size between, both included)."""
+    text = str(text).strip()
+    try:
+        if ".." in text and "," not in text:
+            lo, hi = (int(x) for x in text.split("..", 1))
+            if hi < lo or hi - lo + 1 > MAX_SIZES:
+                raise VlatimeError(f"--batch {text!r}: a range of 1 to {MAX_SIZES} sizes, lo..hi")
+            sizes = list(range(lo, hi + 1))
+        else:
+            sizes = [int(x) for x in text.split(",")]
+    except ValueError:
+        raise VlatimeError(f"--batch expects whole numbers like 1,2,4,8 or 1..16, got {text!r}") from None
+    if len(sizes) > MAX_SIZES:
+        raise VlatimeError(f"--batch has {len(sizes)} sizes, more than the {MAX_SIZES} a curve holds")
+    if len(set(sizes)) != len(sizes):
+        raise VlatimeError(f"--batch {text!r} names a size twice")
+    return sorted(check_batch(b) for b in sizes)
+
+
+def parse_batch(batch) -> tuple[int, ...]:
+    """`vlatime profile --batch`: sizes as `parse_sizes` reads them (which `vlatime whatif
+    --batch` reads too), or a list of ints; None: no sizes."""
     if batch is None:
         return ()
-    from vlatime.whatif.batch import parse_sizes
-
-    sizes = tuple(parse_sizes(",".join(map(str, batch)) if isinstance(batch, (list, tuple)) else batch))
-    if not batch_stages(stages):
-        raise VlatimeError(f"--batch times the model stages ({', '.join(BATCH_STAGES)}); --stages has none of them")
-    return sizes
+    return tuple(parse_sizes(",".join(map(str, batch)) if isinstance(batch, (list, tuple)) else batch))
 
 
 def batch_stages(stages: Sequence[str]) -> tuple[str, ...]:

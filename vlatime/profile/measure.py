@@ -84,8 +84,7 @@ class ProfileRequest:
     out: Optional[Path] = None
     seed: int = 0
     cameras: str = "render"
-    #: Batch sizes to time each model stage at (`profile.batched`); empty: none.
-    batch: tuple[int, ...] = ()
+    batch: tuple[int, ...] = ()  # sizes to time each model stage's batch at (`profile.batched`)
 
     @property
     def output_path(self) -> Path:
@@ -147,7 +146,7 @@ def request(
     out: Optional[str | os.PathLike] = None,
     seed: int = 0,
     cameras: str = "render",
-    batch: Optional[str | Sequence[int]] = None,
+    batch=None,
 ) -> ProfileRequest:
     """Check every option and resolve `device=auto` and `dtype=auto`; raises `VlatimeError` on bad input.
 
@@ -168,7 +167,7 @@ def request(
     if threads is not None and threads < 1:
         raise VlatimeError(f"--threads must be at least 1, got {threads}")
     chosen = _chosen_stages(stages)
-    sizes = parse_batch(batch, chosen)
+    sizes = parse_batch(batch)  # `--batch` sizes (text or ints)
     require("torch", "profile")
     require("transformers", "profile")
     if env == "lift":

@@ -4,7 +4,8 @@ websocket protocol, extended.
 Frames are msgpack-numpy (openpi-client's encoding), binary, one request or
 reply each; errors are text frames (`error: ...`) and the connection keeps
 serving. On connect the server sends one metadata frame (`server`, `model`,
-`preset`, `chunk`, `action_dim`, `denoise_steps`, `lanes`, `pid`, ...).
+`preset`, `chunk`, `action_dim`, `denoise_steps`, `lanes`, `pid`, ...; and
+`batching`, its policy, where it batches connections' pieces).
 `GET /healthz` answers 200 once the model is built and every job warmed up.
 
 A request holding only openpi's LIBERO keys is a plain chunk request, answered

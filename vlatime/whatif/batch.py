@@ -33,13 +33,13 @@ from dataclasses import dataclass, fields
 from typing import Sequence
 
 from vlatime.errors import VlatimeError
+from vlatime.profile.batch import MAX_BATCH
+from vlatime.profile.batched import MAX_SIZES, check_batch, parse_sizes
 from vlatime.profile.distributions import Constant, Distribution
 from vlatime.whatif.ops import Cost
 
-#: The largest batch a what-if sizes: more than any policy server's batch of robots.
-MAX_BATCH = 4096
-#: The most batch sizes one curve holds.
-MAX_SIZES = 64
+__all__ = ["MAX_BATCH", "MAX_SIZES", "BatchCurves", "batch_curves", "batched", "check_batch", "parse_sizes"]
+
 _PER_MEMBER = ("matmul_flops", "vector_flops", "fused_flops", "activation_bytes", "kv_bytes")
 
 
@@ -47,32 +47,6 @@ def batched(cost: Cost, batch: int) -> Cost:
     """`cost` run once over `batch` members (see the module docstring)."""
     check_batch(batch)
     return Cost(**{f.name: getattr(cost, f.name) * (batch if f.name in _PER_MEMBER else 1) for f in fields(cost)})
-
-
-def check_batch(batch) -> int:
-    if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= MAX_BATCH:
-        raise VlatimeError(f"a batch size is a whole number from 1 to {MAX_BATCH}, got {batch!r}")
-    return batch
-
-
-def parse_sizes(text: str) -> list[int]:
-    """Batch sizes: `1,2,4,8`, or `lo..hi` (every size between, both included)."""
-    text = str(text).strip()
-    try:
-        if ".." in text and "," not in text:
-            lo, hi = (int(x) for x in text.split("..", 1))
-            if hi < lo or hi - lo + 1 > MAX_SIZES:
-                raise VlatimeError(f"--batch {text!r}: a range of 1 to {MAX_SIZES} sizes, lo..hi")
-            sizes = list(range(lo, hi + 1))
-        else:
-            sizes = [int(x) for x in text.split(",")]
-    except ValueError:
-        raise VlatimeError(f"--batch expects whole numbers like 1,2,4,8 or 1..16, got {text!r}") from None
-    if len(sizes) > MAX_SIZES:
-        raise VlatimeError(f"--batch has {len(sizes)} sizes, more than the {MAX_SIZES} a curve holds")
-    if len(set(sizes)) != len(sizes):
-        raise VlatimeError(f"--batch {text!r} names a size twice")
-    return sorted(check_batch(b) for b in sizes)
 
 
 @dataclass

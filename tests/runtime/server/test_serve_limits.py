@@ -37,12 +37,13 @@ LIMITS = (
 )
 
 
-@pytest.fixture(scope="module")
-def served(tmp_path_factory):
-    """One pi05 tiny server with small limits, for the whole module."""
+@pytest.fixture(scope="module", params=["fifo", "continuous"])
+def served(request, tmp_path_factory):
+    """One pi05 tiny server with small limits for the whole module, per batching policy: a
+    batching server keeps every limit."""
     pytest.importorskip("torch")
     pytest.importorskip("openpi_client")
-    s = start_server(tmp_path_factory.mktemp("limits"), *LIMITS)
+    s = start_server(tmp_path_factory.mktemp("limits"), *LIMITS, "--batching", request.param)
     yield s
     stop_server(s.proc)
 
@@ -220,13 +221,14 @@ def test_connections_are_bounded_and_a_freed_slot_is_served(served):
     assert any(r["kind"] == "refused" and "--max-connections" in r["what"] for r in _log(served))
 
 
-def test_a_stop_finishes_in_seconds_whatever_runs(tmp_path):
+@pytest.mark.parametrize("batching", ["fifo", "static:2:50", "continuous"])
+def test_a_stop_finishes_in_seconds_whatever_runs(tmp_path, batching):
     """SIGTERM while a stream runs, chunks queue behind it, a get_actions long-polls
     and another sleeps out its latency floor: the process exits, rc 0."""
     pytest.importorskip("torch")
     from vlatime.transport.wire_client import WireClient
 
-    s = start_server(tmp_path, "--max-steps", "50", "--max-h", "100")
+    s = start_server(tmp_path, "--max-steps", "50", "--max-h", "100", "--batching", batching)
     clients = [WireClient(s.url) for _ in range(5)]
     try:
         clients[0].send(_obs(**{"vlatime/job": "stream", "vlatime/h": 100}))

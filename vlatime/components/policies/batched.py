@@ -128,11 +128,11 @@ def guided_step_many(
     """One RTC step for B members (forward and vector-Jacobian product): previous
     (B, chunk, action_dim) each member's left-over, weights (B, chunk) its prefix mask.
     The members' rows are independent, so one backward gives every member its own correction."""
-    t = _column(policy, ts)
+    left = _column(policy, [1.0 - float(t) for t in ts])  # 1 - t in double first, as the scalar is
     with torch.enable_grad():
         xg = x.detach().requires_grad_(True)
         v = policy.velocity(xg, _times(policy, ts), kv)
-        x1 = xg + ((1.0 - t) * v.float()).to(v.dtype)
+        x1 = xg + (left * v.float()).to(v.dtype)
         err = (previous - x1) * weights.unsqueeze(-1).to(x1.dtype)
         (correction,) = torch.autograd.grad(x1, xg, grad_outputs=err)
     w = _column(policy, [rtc_guidance_weight(float(s)) for s in ts])

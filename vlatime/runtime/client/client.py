@@ -24,7 +24,7 @@ import json  # noqa: E402
 import time  # noqa: E402
 from dataclasses import asdict  # noqa: E402
 from pathlib import Path  # noqa: E402
-from typing import Optional  # noqa: E402
+from typing import Callable, Optional  # noqa: E402
 
 import numpy as np  # noqa: E402
 from pydantic import BaseModel, ConfigDict, Field  # noqa: E402
@@ -56,6 +56,11 @@ class ClientSpec(BaseModel):
     reply_timeout_ms: float = Field(10_000.0, gt=0)
     warmup_steps: int = Field(5, ge=0, description="untimed env.steps before the run")
     cores: Optional[list[int]] = Field(None, description="CPU cores to pin this process to")
+    wait_for_go: bool = Field(
+        False,
+        description="once connected, print 'ready' and start the run at a line on stdin: the robots of a fleet "
+        "start together (`vlatime.validate.fleet`)",
+    )
 
 
 #: The connections each server protocol (`Pipeline.protocol`) needs: lerobot's
@@ -63,8 +68,9 @@ class ClientSpec(BaseModel):
 LINKS = {"chunk": ("main",), "stream": ("main",), "mailbox": ("post", "get")}
 
 
-def run_client(spec: ClientSpec) -> dict:
-    """Run `spec` for real; returns {"metrics", "wall_ms", "faults", ...} and writes the log."""
+def run_client(spec: ClientSpec, ready: Optional[Callable[[], None]] = None) -> dict:
+    """Run `spec` for real; returns {"metrics", "wall_ms", "faults", ...} and writes the log.
+    `ready` is called once the connections are open, and the run starts when it returns."""
     from vlatime.components.lift import LiftExecution
 
     profile = load_profile(spec.profile)
@@ -85,6 +91,8 @@ def run_client(spec: ClientSpec) -> dict:
     log.robot = world.robot
     try:
         world.server.open(LINKS[cls.protocol])
+        if ready is not None:
+            ready()
         env.t0_ns = time.monotonic_ns()  # the run starts now, with its first observation
         log.write({"kind": "start", "t0_ns": env.t0_ns, "server": world.server.metadata})
         faults.arm(world)
@@ -112,11 +120,16 @@ def _measure(world: LiveWorld, log: LiveLog, spec: ClientSpec) -> dict:
     return out
 
 
+def _wait_for_go() -> None:
+    print("ready", flush=True)
+    sys.stdin.readline()
+
+
 def main(argv: list[str]) -> int:
     spec = ClientSpec.model_validate_json(Path(argv[0]).read_text(encoding="utf-8"))
     if spec.cores and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, spec.cores)
-    out = run_client(spec)
+    out = run_client(spec, _wait_for_go if spec.wait_for_go else None)
     if spec.result:
         write_text(spec.result, json.dumps(out, indent=2) + "\n")
     return 0

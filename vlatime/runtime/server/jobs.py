@@ -92,7 +92,7 @@ class Jobs:
             x.detach().float().cpu().numpy().reshape(-1, self.spec.action_dim)[:, : self.action_dim], dtype=np.float32
         )
 
-    # -- pieces ---------------------------------------------------------------------------
+    # -- pieces (each a hook `BatchedJobs` runs on its batching lanes instead) -------------
     def _observe(self, obs: Observation, spans: Spans) -> PrefixKV:
         """Observe as one lane piece: the vision span, then the prefix pass."""
         p = self.policy
@@ -124,8 +124,11 @@ class Jobs:
         kv = self._observe(self.observation(req), spans)
         noise = p.initial_noise(next(self._seeds))
         prefix = self._aligned(req.prev) if req.prev is not None and req.frozen > 0 else None
-        x = self._generate(lambda: p.denoise(kv, noise, req.steps, prefix, req.frozen), spans)
-        return {"actions": self._rows(x)}
+        return {"actions": self._rows(self._denoise(kv, noise, req.steps, prefix, req.frozen, spans))}
+
+    def _denoise(self, kv, noise, steps, prefix, frozen: int, spans: Spans) -> torch.Tensor:
+        """A chunk's Euler steps, with a frozen prefix or without."""
+        return self._generate(lambda: self.policy.denoise(kv, noise, steps, prefix, frozen), spans)
 
     def _aligned(self, prev: np.ndarray) -> torch.Tensor:
         """A previous chunk's rows as the model's (1, chunk, action_dim) input."""
@@ -148,8 +151,11 @@ class Jobs:
         overlap = s.chunk if req.overlap is None else req.overlap
         weights = rtc_prefix_weights(s.chunk, req.frozen, overlap, device=p.device)
         noise = p.initial_noise(next(self._seeds))
-        x = self._generate(lambda: p.guided_denoise(kv, noise, prev, weights, req.steps), spans)
-        return {"actions": self._rows(x)}
+        return {"actions": self._rows(self._guided(kv, noise, prev, weights, req.steps, spans))}
+
+    def _guided(self, kv, noise, prev, weights, steps, spans: Spans) -> torch.Tensor:
+        """A chunk's RTC guided steps."""
+        return self._generate(lambda: self.policy.guided_denoise(kv, noise, prev, weights, steps), spans)
 
     def stream(self, req: Request, spans: Spans, emit: Emit, cancelled: Callable[[], bool]) -> None:
         """StreamingVLA: (gate), observe, then `h` AFM forwards, emitting one
@@ -165,6 +171,10 @@ class Jobs:
         else:
             kv = self._observe(obs, spans)
         h = req.h or self.spec.chunk
+        self._stream_actions(kv, obs, h, spans, emit, cancelled, saliency)
+
+    def _stream_actions(self, kv, obs: Observation, h: int, spans: Spans, emit: Emit, cancelled, saliency) -> None:
+        """The stream's `h` AFM forwards, as one lane piece."""
         self.lanes["generate"].run(lambda: self._afm(kv, obs, h, spans, emit, cancelled, saliency), spans)
 
     def _gated_observe(self, obs: Observation, req: Request, spans: Spans):
@@ -174,23 +184,38 @@ class Jobs:
         embed_prefix). Returns (KV cache or None when declined, saliency)."""
         import torch
 
-        p, s = self.policy, self.spec
+        s = self.spec
         pending = torch.zeros(1, s.predictor.action_dim)
         k = min(s.predictor.action_dim, req.gate.pending_sum.size)
         pending[0, :k] = torch.from_numpy(req.gate.pending_sum[:k])
-        emb = self.lanes["observe"].run(lambda: spans.timed("vision", lambda: p.embed(obs), self.sync), spans)
-        delta, norm = self.lanes["predictor"].run(
-            lambda: spans.timed("predictor", lambda: p.saliency_from(emb[:1], pending), self.sync), spans
-        )
+        emb = self._vision(obs, spans)
+        delta, norm = self._predict(emb[:1], pending, spans)
         saliency = float(norm[0])
         if saliency > req.gate.eta:
             return None, saliency
         moved = emb.clone()
         moved[0] = moved[0] + delta[0].to(moved.dtype)
-        kv = self.lanes["observe"].run(
-            lambda: spans.timed("observe", lambda: p.prefix_from(moved, obs.text_ids, obs.state), self.sync), spans
+        return self._prefix(moved, obs, spans), saliency
+
+    def _vision(self, obs: Observation, spans: Spans) -> torch.Tensor:
+        """The vision share of observe, as one lane piece."""
+        p = self.policy
+        return self.lanes["observe"].run(lambda: spans.timed("vision", lambda: p.embed(obs), self.sync), spans)
+
+    def _predict(self, first: torch.Tensor, pending: torch.Tensor, spans: Spans):
+        """The predictor's head on the first image's embedding, as one lane piece."""
+        p = self.policy
+        return self.lanes["predictor"].run(
+            lambda: spans.timed("predictor", lambda: p.saliency_from(first, pending), self.sync), spans
         )
-        return kv, saliency
+
+    def _prefix(self, embeddings: torch.Tensor, obs: Observation, spans: Spans) -> PrefixKV:
+        """The prefix pass over given embeddings (a gated observation's), as one lane piece."""
+        p = self.policy
+        return self.lanes["observe"].run(
+            lambda: spans.timed("observe", lambda: p.prefix_from(embeddings, obs.text_ids, obs.state), self.sync),
+            spans,
+        )
 
     def _afm(self, kv, obs: Observation, h: int, spans: Spans, emit: Emit, cancelled, saliency) -> None:
         """`h` AFM forwards on the generate lane, each action emitted at once."""

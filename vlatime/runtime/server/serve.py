@@ -37,6 +37,8 @@ from vlatime.components.policies.presets import MODELS, PRESET_NAMES
 from vlatime.dtypes import pick_dtype
 from vlatime.errors import VlatimeError
 from vlatime.runtime.logs import LogFile
+from vlatime.runtime.server import batching as batching_mod
+from vlatime.runtime.server.batching import Batching
 from vlatime.runtime.server.lane import LANE_MODES, Lanes, Spans
 from vlatime.runtime.server.limits import Limits
 from vlatime.runtime.server.limits import limits as check_limits
@@ -66,6 +68,7 @@ class ServeConfig:
     lanes: str = "shared"
     seed: int = 0
     limits: Limits = Limits()
+    batching: Batching = batching_mod.FIFO
 
 
 def config(
@@ -81,6 +84,7 @@ def config(
     lanes: str = "shared",
     seed: int = 0,
     limits: Optional[dict] = None,
+    batching: str | Batching = "fifo",
 ) -> ServeConfig:
     """Check every option (`limits`: `Limits` fields, None for a default);
     raises `VlatimeError` on bad input."""
@@ -90,6 +94,7 @@ def config(
     one_of("dtype", dtype, DTYPES)
     dtype = pick_dtype(device, dtype)[0]  # no torch import: the pinning comes first
     one_of("lane mode", lanes, LANE_MODES)
+    policy = batching_mod.parse(batching)
     port, threads = whole_number("--port", port), whole_number("--threads", threads)
     if not 0 <= port <= 65535:
         raise VlatimeError(f"--port must be between 0 and 65535, got {port}")
@@ -116,6 +121,7 @@ def config(
         lanes,
         seed,
         bounds,
+        policy,
     )
 
 
@@ -208,17 +214,27 @@ def build(cfg: ServeConfig):
         lanes=cfg.lanes,
         cores=list(cfg.cores) if cfg.cores else None,
         limits=vars(cfg.limits),
+        **({"batching": cfg.batching.label} if cfg.batching != batching_mod.FIFO else {}),
     )
     t0 = time.monotonic()
     policy = build_policy(cfg.model, cfg.preset, cfg.device, cfg.dtype, seed=cfg.seed)
     meta = {"device": cfg.device, "dtype": cfg.dtype, "threads": threads, "accelerator": accelerator(cfg.device)}
-    server = PolicyServer(policy, Lanes(cfg.lanes), log, meta, cfg.limits)
+    server = PolicyServer(policy, lanes(cfg), log, meta, cfg.limits)
     build_ms = (time.monotonic() - t0) * 1e3
     warm_ms = warm_up(server)
     log.event(
         "ready", f"built in {build_ms:.0f} ms, warmed up in {warm_ms:.0f} ms", build_ms=build_ms, warmup_ms=warm_ms
     )
     return server
+
+
+def lanes(cfg: ServeConfig):
+    """The accelerator lanes of `cfg`: today's FIFO lanes, or batching lanes."""
+    if cfg.batching.policy == "fifo":
+        return Lanes(cfg.lanes)
+    from vlatime.runtime.server.batcher import BatchLanes
+
+    return BatchLanes(cfg.batching, cfg.lanes)
 
 
 def _health(connection, request):
@@ -269,11 +285,12 @@ def serve_main(
     log=None,
     lanes: str = "shared",
     seed: int = 0,
+    batching: str = "fifo",
     **limits,
 ) -> None:
     """Everything `vlatime serve` does: check, pin, build, warm up, listen, serve until a signal.
-    `limits`: `Limits` fields (None: the default)."""
-    cfg = config(model, preset, port, host, device, dtype, cores, threads, log, lanes, seed, limits)
+    `limits`: `Limits` fields (None: the default); `batching`: `vlatime.runtime.server.batching`."""
+    cfg = config(model, preset, port, host, device, dtype, cores, threads, log, lanes, seed, limits, batching)
     sock = bound_socket(cfg.host, cfg.port)
     server = build(cfg)
     ws_server = listen(server, sock)

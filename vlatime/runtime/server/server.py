@@ -29,8 +29,8 @@ from typing import Any, Optional
 
 from vlatime import __version__
 from vlatime.runtime.logs import LogFile
+from vlatime.runtime.server.batched_jobs import jobs_for
 from vlatime.runtime.server.decode import unpack
-from vlatime.runtime.server.jobs import Jobs
 from vlatime.runtime.server.lane import LaneClosed, Lanes, Spans
 from vlatime.runtime.server.limits import Limits
 from vlatime.runtime.server.requests import Refused, Request, RequestError, parse
@@ -86,11 +86,12 @@ def _gone(ws) -> bool:
 
 
 class PolicyServer:
-    """A built policy behind the protocol: jobs on lanes, mailboxes per session."""
+    """A built policy behind the protocol: jobs on lanes (FIFO `Lanes`, or batching
+    `BatchLanes`), mailboxes per session."""
 
     def __init__(self, policy, lanes: Lanes, log: LogFile, metadata: dict[str, Any], limits: Limits = Limits()):
         self.policy, self.lanes, self.log, self.limits = policy, lanes, log, limits
-        self.jobs = Jobs(policy, lanes)
+        self.jobs = jobs_for(policy, lanes)
         self.sessions = Sessions(limits.max_sessions, limits.session_idle_s)
         self._slots = threading.BoundedSemaphore(limits.max_connections)
         self.metadata = {
@@ -105,6 +106,8 @@ class PolicyServer:
             "pid": os.getpid(),
             "clock": "monotonic_ns",
             "lanes": lanes.mode,
+            # only a batching server says so: a FIFO one's frames stay as they were
+            **({"batching": lanes.batching.label} if hasattr(lanes, "batching") else {}),
             **metadata,
         }
         self.stopping = threading.Event()
