@@ -431,3 +431,48 @@ def _touches_new_option(argv: list[str], fault: list[str]) -> bool:
         return [(a, b) for a, b in zip(args, args[1:]) if a in ("--network", "--batch") or b.startswith("network=")]
 
     return new(argv) != new(fault) and len(fault) >= len(argv) - 2
+
+
+def _fleet_run_faults(tmp: Path) -> list[list[str]]:
+    """One mistake each in the options of the real fleet runs: `profile --batch`, `serve --batching`,
+    `validate --robots/--batching/--network`. None may start a model, a server or a client."""
+    prof = ["profile", "--model", "pi05", "--preset", "tiny", "--out", str(tmp / "p.json")]
+    serve = ["serve", "--model", "pi05", "--preset", "tiny", "--port", "0"]
+    val = ["validate", "-p", "sync", "--preset", "tiny", "--out", str(tmp / "fv"), "-n", "10"]
+    bad_batching = [b for b in BAD_BATCHING if b != "continuous"]  # a fleet needs curves for it; a server does not
+    return (
+        [prof + ["--batch", b] for b in BAD_BATCHES]
+        + [prof + ["--describe", "--batch", "2"], ["profile", "--server", "ws://127.0.0.1:9", "--batch", "2"]]
+        + [serve + ["--batching", b] for b in bad_batching]
+        + [val + ["--robots", r] for r in BAD_ROBOTS]
+        + [val + ["--robots", "2", "--batching", b] for b in bad_batching]
+        + [val + ["--robots", "2", "--network", n] for n in _networks(tmp)]
+        + [val + ["--robots", "2", "-n", n] for n in BAD_NUMBERS]
+        + [
+            val + ["--batching", "continuous"],
+            val + ["--network", "wifi6"],
+            val + ["--robots", "2", "--fault", "drop-reply@3"],
+        ]
+        + [["validate", "--robots", "2", "--out", str(tmp / "fv")], val[:1] + ["-p", "nope", "--robots", "2"]]
+    )
+
+
+def test_every_fleet_run_mistake_is_one_line_and_starts_nothing():
+    tmp = Path(tempfile.mkdtemp(prefix="vlatime-fuzz-fleetrun-"))
+    here = os.getcwd()
+    os.chdir(tmp)
+    try:
+        _plant(tmp)
+        faults = _fleet_run_faults(tmp)
+        assert len(faults) > 60
+        for argv in faults:
+            code, err = _run(argv)
+            lines = [ln for ln in err.splitlines() if ln.strip()]
+            assert code == 2 and "Traceback" not in err, (argv, code, err)
+            assert len(lines) == 1 and lines[0].startswith("error: "), (argv, err)
+            assert not (tmp / "p.json").exists() and not (tmp / "fv").exists(), argv
+        _no_partial_outputs(tmp)
+        _untouched(tmp)
+    finally:
+        os.chdir(here)
+        shutil.rmtree(tmp, ignore_errors=True)

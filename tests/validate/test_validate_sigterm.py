@@ -45,7 +45,7 @@ import vlatime.validate.run as run
 from vlatime.profile.schema import default_profile_path
 fake = Path(sys.argv[1])
 run.inputs.check_installed = lambda: None
-run._model_chunk = lambda server: 10
+run.model_chunk = lambda server: 10
 run.serve_command = lambda model, preset, port, **kw: [sys.executable, str(fake / "server.py"), str(port),
                                                        str(fake / "server.pid")]
 run.supervise.CLIENT = [sys.executable, str(fake / "client.py"), str(fake / "client.pid")]

@@ -53,6 +53,17 @@ def validate_command(
         "--dtype",
         help="auto (the profile's; measuring one: bf16 on CPUs with native bf16, else fp32), bf16 or fp32",
     ),
+    robots: Optional[str] = typer.Option(
+        None, "--robots", help="run fleets of this many robot clients at once, e.g. 4 or 1,2,4 (one server)"
+    ),
+    batching: Optional[str] = typer.Option(
+        None,
+        "--batching",
+        help="with --robots: the server's batching policies, e.g. fifo,continuous or static:4:10 [fifo,continuous]",
+    ),
+    network: Optional[str] = typer.Option(
+        None, "--network", help="with --robots: route every frame through a network emulator as this preset"
+    ),
 ) -> None:
     """Run every pipeline for real (vlatime serve + a robosuite client) and compare with replay and prediction."""
     from vlatime.commands.validate import validate
@@ -62,6 +73,8 @@ def validate_command(
     one_of("--format", fmt, ("table", "json"))
     one_of("--execute", execute, ("measured", "period", "paced"))
     one_of("--profile-kind", profile_kind, ("served", "in-process"))
+    if robots is not None or batching is not None or network is not None:
+        return _fleets(fmt, fault, **{k: v for k, v in locals().items() if k in _FLEET_SETTINGS})
     try:
         v = validate(
             pipeline,
@@ -80,5 +93,51 @@ def validate_command(
             profile_kind=profile_kind,
         )
     except Terminated:  # typer would report any KeyboardInterrupt as Ctrl-C's 130
+        raise typer.Exit(Terminated.exit_code) from None
+    typer.echo(render(v, fmt), nl=False)
+
+
+#: What `vlatime validate --robots` passes on to the fleets (`vlatime.validate.fleet.validate_fleet`).
+_FLEET_SETTINGS = (
+    "pipeline",
+    "robots",
+    "batching",
+    "network",
+    "model",
+    "preset",
+    "actions",
+    "execute",
+    "profile",
+    "out",
+    "seeds",
+    "server_cores",
+    "client_cores",
+    "dtype",
+    "profile_kind",
+)
+
+
+def _fleets(fmt: str, fault, pipeline: str, robots, batching, network, **settings) -> None:
+    """`vlatime validate --robots`: the fleets, their report, their summary."""
+    from vlatime.commands.validate import validate_fleet
+    from vlatime.errors import Terminated, VlatimeError
+    from vlatime.report.text import fleet_validation as render
+
+    if robots is None:
+        raise VlatimeError("--batching and --network set up a fleet: give them with --robots N")
+    if fault:
+        raise VlatimeError("--fault injects into one robot's run: give it without --robots")
+    for key in ("server_cores", "client_cores"):
+        settings[key] = _cores(settings[key])
+    try:
+        v = validate_fleet(
+            pipeline,
+            robots,
+            "fifo,continuous" if batching is None else batching,
+            network,
+            progress=lambda label: typer.echo(f"running {label} ...", err=True),
+            **settings,
+        )
+    except Terminated:
         raise typer.Exit(Terminated.exit_code) from None
     typer.echo(render(v, fmt), nl=False)

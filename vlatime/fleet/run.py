@@ -82,6 +82,7 @@ def simulate_fleet(
     stagger: Optional[float] = 0.0,
     mix: str = "",
     detailed: bool = False,
+    network=None,
 ) -> FleetRun:
     """Simulate the fleet of `plans` (see `plan_fleet`) sharing one accelerator under
     `batching` until every robot has executed `actions` actions.
@@ -90,13 +91,14 @@ def simulate_fleet(
     where the fifo closed form of identical robots holds (`stagger` is the
     starts' spacing it reads; None for random starts). `batch_cost` is how a
     batch of two or more is costed (`vlatime.fleet.costs`). A batch the
-    profile cannot cost is refused before anything runs.
+    profile cannot cost is refused before anything runs. `network` is a link
+    every robot's messages cross (a `Link`, as `load_network` gives it).
     """
     check_memory(len(plans), actions)
     run_prof = profile.deterministic() if deterministic else profile
     cost = BatchCost(run_prof, batch_cost, seed)
     cost.check(pass_kinds(plans, run_prof), batching.largest(len(plans)))
-    world = FleetWorld(plans, run_prof, actions, seed, batching, cost, detailed)
+    world = FleetWorld(plans, run_prof, actions, seed, batching, cost, detailed, network)
     world.run()
     out = fleet_run(world, batching.label, seed, profile.name, deterministic)
     out.mix = mix

@@ -56,8 +56,11 @@ class FleetWorld:
         batching: Batching,
         cost: BatchCost,
         detailed: bool = False,
+        network=None,
     ) -> None:
         self.plans = list(plans)
+        self.network = network
+        """A link every robot's messages cross (`vlatime.simulate.network.load_network`'s), or None."""
         self.actions = actions
         self.env = env = SimClock()
         self.occupancy = Occupancy()
@@ -73,6 +76,8 @@ class FleetWorld:
             self.engines.append(self._robot(plan, profile, seed, detailed))
 
     def _robot(self, plan: RobotPlan, profile: Profile, seed: int, detailed: bool) -> Engine:
+        from vlatime.simulate.network import for_run
+
         lanes, env = self.lanes, self.env
         eng = Engine(
             profile,
@@ -84,6 +89,7 @@ class FleetWorld:
             period_ms=plan.execution.period_ms,
             env=env,
             accelerator=lambda e: Port(env, e.log, lanes, detailed),
+            network=for_run(self.network, plan.params, profile) if self.network is not None else None,
         )
         eng.robot.done_at = self.actions
         eng.robot.t0 = plan.offset_ms

@@ -289,3 +289,24 @@ def validation(v, fmt: str = "table") -> str:
     buf = io.StringIO()
     _console(buf).print(t)
     return buf.getvalue() + f"report: {v.out / 'index.html'}\n"
+
+
+def fleet_validation(v, fmt: str = "table") -> str:
+    """A fleet validation's summary (one row per fleet): a rich table, or JSON."""
+    from vlatime.report.fleet_validation import fidelity_frame, summary_table
+
+    if fmt == "json":
+        rows = json.loads(fidelity_frame(v.fleets).to_json(orient="records")) if v.fleets else []
+        return json.dumps({"out": str(v.out), "rows": rows, "failures": v.failures}, indent=2) + "\n"
+    t = new_table(f"Fleets of {v.model} {v.preset} (--execute {v.execute}, {v.actions} actions each): {v.out}")
+    df = summary_table(v.fleets) if v.fleets else None
+    if df is not None:
+        for col in df.columns:
+            t.add_column(col, justify="right" if "(ms)" in col or col == "robots" else "left")
+        for row in df.itertuples(index=False):
+            t.add_row(*map(str, row))
+    for label, why in v.failures.items():
+        t.add_row(label, f"failed: {why}", *[""] * max(0, len(t.columns) - 2))
+    buf = io.StringIO()
+    _console(buf).print(t)
+    return buf.getvalue() + f"report: {v.out / 'index.html'}\n"

@@ -101,7 +101,7 @@ def _as_result(run: LiveRun, name: str, params: dict, label: str) -> SimResult:
     )
 
 
-def _with_saliency(name: str, params: dict, run: LiveRun, folder: Path) -> dict:
+def with_saliency(name: str, params: dict, run: LiveRun, folder: Path) -> dict:
     """For the pipelines that decide on what the model outputs (anao, aeo:
     `Pipeline.decides_on_outputs`), the run's own decisions as a saliency trace,
     so the simulation decides alike; the run writes it as `saliency.csv`."""
@@ -135,7 +135,7 @@ def check_pipeline(
     run = to_run(logs.read(log))
     measured = _as_result(run, name, params, label)
     n = run.actions
-    params = _with_saliency(name, params, run, log.parent)
+    params = with_saliency(name, params, run, log.parent)
     replay = simulate(name, replay_profile(run, profile), n, 0, params, keep_log=True, execute=execute)
     replay.name = f"{label}, replay"
     predicted = [simulate(name, profile, n, s, params, keep_log=s == 0, execute=execute) for s in range(seeds)]
@@ -231,7 +231,7 @@ def validate(
             client_cores=client_cores,
             seeds=seeds,
             seed=seed,
-            timeout_s=_timeout(prof, actions),
+            timeout_s=run_timeout(prof, actions),
             reply_timeout_ms=reply_timeout_ms,
             model=model,
             preset=preset,
@@ -256,12 +256,12 @@ def _validate(runs, out_path: Path, prof_path: Path, prof, args: dict, dtype: st
     checks, failures = [], {}
     try:
         server.start()  # inside: a SIGTERM while it starts up stops it too
-        chunk = _model_chunk(server)
+        chunk = model_chunk(server)
         fitted = []  # a small model's chunk can make two rows one configuration
         for name, params in runs:
             if (name, fit_to_model(name, params, chunk)) not in fitted:
                 fitted.append((name, fit_to_model(name, params, chunk)))
-        predict_from = _prediction_profiles(fitted, server, prof_path, prof, out_path, args, chunk, progress)
+        predict_from = prediction_profiles(fitted, server, prof_path, prof, out_path, args, chunk, progress)
         for name, params in fitted:
             label = run_label(name, params)
             if progress:
@@ -290,7 +290,7 @@ def _validate(runs, out_path: Path, prof_path: Path, prof, args: dict, dtype: st
     )
 
 
-def _prediction_profiles(fitted, server, prof_path: Path, prof, out_path: Path, args: dict, chunk: int, progress):
+def prediction_profiles(fitted, server, prof_path: Path, prof, out_path: Path, args: dict, chunk: int, progress):
     """The profile each message pattern's pipelines are predicted from: `prof` itself
     (in-process), or one measured through the server for each pattern (served)."""
     from vlatime.simulate.pipelines import PATTERN_RUNS
@@ -303,7 +303,7 @@ def _prediction_profiles(fitted, server, prof_path: Path, prof, out_path: Path, 
     return {p: load_profile(path) for p, path in paths.items()}
 
 
-def _model_chunk(server: ServerProcess) -> int:
+def model_chunk(server: ServerProcess) -> int:
     """The served model's chunk, from its metadata frame."""
     from vlatime.transport.wire_client import WireClient
 
@@ -314,7 +314,7 @@ def _model_chunk(server: ServerProcess) -> int:
         client.close()
 
 
-def _timeout(profile, actions: int) -> float:
+def run_timeout(profile, actions: int) -> float:
     """A bound on one real run: the slowest pipeline's predicted time, many times over."""
     st = profile.stages
     per_action = st.observe.mean() + st.denoise_steps * st.chunk_step().mean() + st.execute.mean()

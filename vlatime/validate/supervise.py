@@ -39,6 +39,7 @@ __all__ = [
     "measure_profile",
     "pinned",
     "run_client",
+    "run_clients",
     "serve_command",
     "stop_on_sigterm",
     "wait_ready",
@@ -98,10 +99,13 @@ def serve_command(
     log: Optional[str] = None,
     device: str = "cpu",
     dtype: str = "auto",
+    batching: str = "fifo",
 ) -> list[str]:
     """The command line of a policy server for a validation run: `vlatime serve`'s
     library call in a process of its own (`python -m vlatime.runtime.server`)."""
     kwargs = dict(model=model, preset=preset, port=port, host=host, threads=threads, device=device, dtype=dtype)
+    if batching != "fifo":
+        kwargs["batching"] = batching
     if cores:
         kwargs["cores"] = ",".join(map(str, cores))
     if log:
@@ -117,9 +121,17 @@ def pinned(cores: Optional[Sequence[int]]):
 
 
 def measure_profile(
-    model: str, preset: str, path: Path, cores: Optional[Sequence[int]], samples: int = 20, dtype: str = "auto"
+    model: str,
+    preset: str,
+    path: Path,
+    cores: Optional[Sequence[int]],
+    samples: int = 20,
+    dtype: str = "auto",
+    batch: Sequence[int] = (),
 ) -> Path:
-    """The profiler (`python -m vlatime.profile`) in a process pinned as the server will be, one torch thread."""
+    """The profiler (`python -m vlatime.profile`) in a process pinned as the server will be, one torch thread;
+    with `batch`, each model stage's batch curve at those sizes too."""
+    extra = {"batch": ",".join(map(str, batch))} if batch else {}
     # Fixed camera frames, as the runtime's client sends: rendering would put ~140 ms of software
     # GL per camera into observe, which the client does not do.
     cmd = [
@@ -135,6 +147,7 @@ def measure_profile(
             samples=samples,
             dtype=dtype,
             out=str(path),
+            **extra,
         ),
     ]
     env = dict(os.environ, **dict.fromkeys(THREAD_VARS, "1"))
@@ -168,6 +181,73 @@ def run_client(spec, folder: Path, cores, timeout_s: float) -> Optional[str]:
         lines = [ln for ln in res.stderr.strip().splitlines() if ln.strip() and "WARNING" not in ln]
         return (lines[-1] if lines else f"exit code {res.returncode}")[:400]
     return None
+
+
+def _client_failure(proc: subprocess.Popen, err_path: Path) -> str:
+    lines = [ln for ln in err_path.read_text(errors="replace").splitlines() if ln.strip() and "WARNING" not in ln]
+    return (lines[-1] if lines else f"exit code {proc.returncode}")[:400]
+
+
+def _ready(proc: subprocess.Popen) -> threading.Event:
+    """Set once the client prints `ready` (or its output ends); its output is read to the end, so
+    nothing it prints can fill the pipe and stall it."""
+    ready = threading.Event()
+
+    def read():
+        for line in proc.stdout:
+            if line.strip() == "ready":
+                ready.set()
+        ready.set()
+
+    threading.Thread(target=read, name=f"client {proc.pid} output", daemon=True).start()
+    return ready
+
+
+def run_clients(specs: Sequence, folders: Sequence[Path], cores, timeout_s: float) -> list[Optional[str]]:
+    """Run robot clients (`ClientSpec`s with `wait_for_go`, each written to its folder) at once, each
+    in a process of its own pinned to `cores`: every one connects, then all start together.
+    Returns, per client, None or why it failed (one that is not done within `timeout_s` is killed)."""
+    env = dict(os.environ, **dict.fromkeys(THREAD_VARS, "1"))
+    procs, errs = [], []
+    deadline = time.monotonic() + timeout_s
+    try:
+        for spec, folder in zip(specs, folders):
+            spec_path = folder / "spec.json"
+            write_text(spec_path, spec.model_dump_json(indent=2))
+            errs.append(folder / "client.stderr")
+            with open(errs[-1], "wb") as err:
+                procs.append(
+                    subprocess.Popen(
+                        [*CLIENT, str(spec_path)],
+                        preexec_fn=pinned(cores),
+                        env=env,
+                        stdin=subprocess.PIPE,
+                        stdout=subprocess.PIPE,
+                        stderr=err,
+                        text=True,
+                    )
+                )
+        readies = [_ready(proc) for proc in procs]
+        for ready in readies:  # "ready" from each, or the end of a client that failed before it connected
+            ready.wait(max(0.0, deadline - time.monotonic()))
+        for proc in procs:
+            if proc.poll() is None:
+                proc.stdin.write("go\n")
+                proc.stdin.flush()
+        out: list[Optional[str]] = []
+        for proc, err in zip(procs, errs):
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                out.append(f"the run did not finish within {timeout_s:.0f} s")
+                continue
+            out.append(None if proc.returncode == 0 else _client_failure(proc, err))
+        return out
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
 
 
 @contextmanager
