@@ -104,6 +104,11 @@ def test_the_fleets_rows_are_its_robots_means(make_profile):
     per_seed = [(m[0].T_action_ms + m[2].T_action_ms) / 2, (m[1].T_action_ms + m[3].T_action_ms) / 2]
     assert t["predicted"] == pytest.approx(sum(per_seed) / 2) and t["predicted_min"] == pytest.approx(min(per_seed))
     assert set(f.meets("replay")) == {"T_action_ms", "T_halt_ms"}
+    assert "at_robot_speed" not in t  # only where the robots' speed was taken into account
+    for c, retimed in zip(checks, (m[3], m[0])):
+        c.at_robot_speed = [retimed]
+    t = {r["metric"]: r for r in f.rows() if r["robot"] is None}["T_action_ms"]
+    assert t["at_robot_speed"] == pytest.approx((m[3].T_action_ms + m[0].T_action_ms) / 2)
 
 
 def test_batch_stats_read_the_server_log(tmp_path):
@@ -112,10 +117,13 @@ def test_batch_stats_read_the_server_log(tmp_path):
     log = LogFile(tmp_path / "server.jsonl")
     for t0, size, kind in ((100, 2, "observe"), (200, 1, "observe"), (300, 3, "expert_step"), (5000, 4, "observe")):
         log.write({"kind": "batch", "pass": kind, "size": size, "t0_ns": t0, "t1_ns": t0 + 50, "members": []})
+    for t0, t1 in ((100, 150), (100, 150), (140, 200), (300, 350)):  # two members of one batch, then overlaps
+        log.span("observe", t0, t1, obs=1)
     log.close()
     stats = batch_stats(tmp_path / "server.jsonl", 0, 1000)
     assert stats["observe"] == {"iterations": 2, "mean_size": 1.5, "largest": 2, "busy_share": 0.1}
     assert stats["expert_step"]["largest"] == 3
+    assert stats["lane_busy"] == pytest.approx(0.15)  # 100..200 and 300..350
 
 
 # -- one real fleet -------------------------------------------------------------------------

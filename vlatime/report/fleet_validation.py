@@ -50,7 +50,8 @@ def _cell(r: dict, column: str) -> str:
 
 def _batches_text(batches: dict) -> str:
     """The server's batches, e.g. 'observe 1.8 (max 2), expert_step_chunk 1.9 (max 2)'; fifo: '-'."""
-    return ", ".join(f"{k} {v['mean_size']:.2f} (max {v['largest']})" for k, v in batches.items()) or "-"
+    kinds = {k: v for k, v in batches.items() if k != "lane_busy"}
+    return ", ".join(f"{k} {v['mean_size']:.2f} (max {v['largest']})" for k, v in kinds.items()) or "-"
 
 
 def summary_table(fleets) -> pd.DataFrame:
@@ -63,7 +64,10 @@ def summary_table(fleets) -> pd.DataFrame:
             row[f"{short} measured (ms)"] = _n(by[m]["measured"])
             row[f"{short} replay (ms)"] = _cell(by[m], "replay")
             row[f"{short} predicted (ms)"] = _cell(by[m], "predicted")
+            if "at_robot_speed" in by[m]:
+                row[f"{short} at robot speed (ms)"] = _cell(by[m], "at_robot_speed")
         row["mean batch per pass (server)"] = _batches_text(f.batches)
+        row["lane busy"] = _pct(f.batches["lane_busy"]).lstrip("+") if "lane_busy" in f.batches else "-"
         row["load"] = f"{f.load_before:.2f} -> {f.load_after:.2f}"
         out.append(row)
     return pd.DataFrame(out)
@@ -80,10 +84,14 @@ def robot_table(f) -> pd.DataFrame:
             rows[key][f"{short} measured"] = _n(r["measured"])
             rows[key][f"{short} replay"] = _cell(r, "replay")
             rows[key][f"{short} predicted"] = _cell(r, "predicted")
+            if "at_robot_speed" in r:
+                rows[key][f"{short} at robot speed"] = _cell(r, "at_robot_speed")
     for c in f.checks:
         rows[str(c.robot)]["start (ms)"] = _n(c.start_ms, 1)
         rows[str(c.robot)]["stages vs profile"] = ", ".join(
-            f"{k} {_pct(d)}" for k, d in c.drift.items() if k in ("observe", "expert_step", "expert_step_chunk")
+            f"{k} {_pct(d)}"
+            for k, d in c.drift.items()
+            if k in ("observe", "expert_step", "expert_step_chunk", "execute")
         )
     rows["fleet"].update({"start (ms)": "-", "stages vs profile": "-"})
     return pd.DataFrame(list(rows.values()))
@@ -154,7 +162,9 @@ def _intro(v, doc: Document) -> None:
         + ": on this machine N robots share one core for their env.steps, which a real fleet's robots do not. "
         f"`replay`: each robot's single-robot replay from its own stage durations; `predicted`: robot i of the "
         f"fleet simulator (started when the real robot started, same batching{', same link' if v.network else ''}) "
-        f"on `{v.profile}` (served, with its batch curves) over seeds. Targets: replay within "
+        f"on `{v.profile}` (served, with its batch curves) over seeds; `at robot speed`: that prediction with the "
+        "robots' env.steps at the speed the robots ran them, which takes out the robots' sharing a core. `stages vs profile`: each robot's stages against the served profile's (a "
+        "server stage under batching holds its batch's cost too). Targets: replay within "
         f"{100 * TARGETS['replay']['T_action_ms']:g}% / {100 * TARGETS['replay']['T_halt_ms']:g}% and prediction "
         f"within {100 * TARGETS['predicted']['T_action_ms']:g}% / {100 * TARGETS['predicted']['T_halt_ms']:g}% on "
         f"T_action / T_halt. vlatime {__version__}."

@@ -17,8 +17,8 @@ prediction crosses the same link in the simulator.
 
 The prediction profile is measured first (as `vlatime validate` does: the
 in-process profile, here with batch curves up to the largest fleet, then the
-served profile of each message pattern through the first server); each
-fleet's checks are `vlatime.validate.fleetcheck`'s. Every fleet's runs are
+served profile of each message pattern through each server, just before its
+fleets run); each fleet's checks are `vlatime.validate.fleetcheck`'s. Every fleet's runs are
 kept under `runs/<pipeline>/<batching>/x<N>/robot-<i>/` and reused by a rerun
 with the same spec, so a validation cut off keeps its finished fleets.
 """
@@ -201,8 +201,8 @@ def _server(out: Path, batching: str, args: dict, dtype: str) -> ServerProcess:
 
 
 def _one_server(batching: str, runs, sizes, network, out: Path, prof_path: Path, prof, args, dtype, state, progress):
-    """Every pipeline's fleets on one server with `batching`; the prediction profiles are
-    measured on the first server (`state` keeps them)."""
+    """Every pipeline's fleets on one server with `batching`, after the prediction profiles
+    measured on that server (`state[batching]`, under `runs/<batching>/`)."""
     server = _server(out, batching, args, dtype)
     pending = []
     try:
@@ -212,8 +212,9 @@ def _one_server(batching: str, runs, sizes, network, out: Path, prof_path: Path,
         for n, p in runs:
             if (n, fit_to_model(n, p, chunk)) not in fitted:
                 fitted.append((n, fit_to_model(n, p, chunk)))
-        if "predict" not in state:
-            state["predict"] = prediction_profiles(fitted, server, prof_path, prof, out, args, chunk, progress)
+        # Measured on this server, just before its fleets: a shared machine's speed moves within minutes.
+        where = out / "runs" / slug(batching)
+        state[batching] = prediction_profiles(fitted, server, prof_path, prof, where, args, chunk, progress)
         for name, params in fitted:
             for n in sizes:
                 label = f"{run_label(name, params)}, {batching}, {n} robot{'s' * (n > 1)}"
@@ -248,7 +249,7 @@ def _all_fleets(policies, runs, sizes, link, out_path: Path, prof_path: Path, pr
             batching, runs, sizes, link, out_path, prof_path, prof, args, serving, state, progress
         )
         for label, name, params, run_logs, before, after in pending:
-            predict_from = served_curves(state["predict"][pattern_of(name)], prof)
+            predict_from = served_curves(state[batching][pattern_of(name)], prof)
             check = check_fleet(
                 label, name, params, batching, link, run_logs, predict_from, args["execute"], args["seeds"]
             )

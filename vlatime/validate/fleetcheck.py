@@ -10,7 +10,16 @@
 - **predicted**: robot i of the fleet simulator (`vlatime.fleet`), N robots
   started when the real ones started, under the same batching, over the same
   link, on the prediction profile, over several seeds: what a team would have
-  been told before buying anything.
+  been told before buying anything;
+- **at robot speed**: the same prediction with the robots' own stage
+  (`ROBOT_STAGES`: env.step, the control loop around it) scaled to the mean
+  the robots measured. Robots that share a core (two cores: all of them on
+  one) run their env.steps slower than the profile's robot alone, which a real
+  fleet's robots do not: this column takes that out and leaves the server's
+  side (its batches, its queue, its speed) to the model. A message's leg is
+  not retimed: measured in a fleet it holds the robot's wait for the others'
+  work on the server (its log has its own spans only), which the simulator
+  queues by itself.
 
 The fleet's row is the mean over its robots of each (a prediction's seeds
 averaged robot by robot first). `batches` are the server's own numbers:
@@ -31,8 +40,10 @@ from vlatime.runtime import logs
 from vlatime.runtime.convert import LiveRun, replay_profile, to_run
 from vlatime.simulate.run import simulate
 from vlatime.timeline.metrics import Metrics
-from vlatime.validate.fidelity import ROWS, TARGETS, error, stage_drift
+from vlatime.validate.fidelity import ROWS, TARGETS, at_run_speed, error, stage_drift
 
+#: The stage that runs on a robot's own cores alone (see the module docstring).
+ROBOT_STAGES = ("execute",)
 #: The rows a fleet's table shows, of `fidelity.ROWS`.
 FLEET_ROWS = ("T_action_ms", "T_halt_ms", "halts_per_100_actions", "staleness_p95_ms", "accelerator_utilisation")
 _READ = dict(ROWS)
@@ -49,6 +60,7 @@ class RobotCheck:
     replay: Metrics
     predicted: list[Metrics]
     drift: dict[str, float] = field(default_factory=dict)
+    at_robot_speed: list[Metrics] = field(default_factory=list)
     faults: list[str] = field(default_factory=list)
 
 
@@ -82,7 +94,11 @@ class FleetCheck:
             m = float(np.mean([read(c.measured) for c in self.checks]))
             r = float(np.mean([read(c.replay) for c in self.checks]))
             per_seed = np.mean([[read(p) for p in c.predicted] for c in self.checks], axis=0)
-            out.append(dict(robot=None, **_values(name, m, r, per_seed)))
+            row = _values(name, m, r, per_seed)
+            if all(c.at_robot_speed for c in self.checks):
+                rt = float(np.mean([[read(p) for p in c.at_robot_speed] for c in self.checks]))
+                row.update(at_robot_speed=rt, at_robot_speed_error=error(rt, m))
+            out.append(dict(robot=None, **row))
         return out
 
     def meets(self, column: str) -> dict[str, bool]:
@@ -106,7 +122,11 @@ def _values(name: str, m: float, r: float, ps: np.ndarray) -> dict:
 
 def _row(name: str, c: RobotCheck) -> dict:
     read = _READ[name]
-    return _values(name, read(c.measured), read(c.replay), np.array([read(p) for p in c.predicted]))
+    row = _values(name, read(c.measured), read(c.replay), np.array([read(p) for p in c.predicted]))
+    if c.at_robot_speed:
+        rt = float(np.mean([read(p) for p in c.at_robot_speed]))
+        row.update(at_robot_speed=rt, at_robot_speed_error=error(rt, read(c.measured)))
+    return row
 
 
 def served_curves(predict_from: Profile, base: Profile) -> Profile:
@@ -171,6 +191,9 @@ def check_fleet(
     at = starts(runs)
     n = min(r.actions for r in runs)
     predicted = predict(pipeline, params, profile, batching, at, n, execute, network, seeds)
+    drifts = [stage_drift(r.durations, profile.stages) for r in runs]
+    robot_drift = {k: float(np.mean([d[k] for d in drifts])) for k in ROBOT_STAGES if all(k in d for d in drifts)}
+    retimed = predict(pipeline, params, at_run_speed(profile, robot_drift), batching, at, n, execute, network, seeds)
     checks = []
     for i, (run, path) in enumerate(zip(runs, run_logs)):
         p = with_saliency(pipeline, params, run, path.parent)
@@ -183,8 +206,9 @@ def check_fleet(
                 run.metrics(),
                 replay.metrics,
                 [f.robots[i].metrics for f in predicted],
-                stage_drift(run.durations, profile.stages),
-                [f["what"] for f in run.faults],
+                drift=drifts[i],
+                at_robot_speed=[f.robots[i].metrics for f in retimed],
+                faults=[f["what"] for f in run.faults],
             )
         )
     link = getattr(network, "id", network)
@@ -192,11 +216,16 @@ def check_fleet(
 
 
 def batch_stats(server_log, t0_ns: int, t1_ns: int) -> dict:
-    """The server's batches between `t0_ns` and `t1_ns`: per kind of pass, the iterations, the
-    mean and largest number of members, and the share of that time they ran."""
+    """The server's work between `t0_ns` and `t1_ns`: per kind of pass (its `batch` records),
+    the iterations, the mean and largest number of members and the share of that time they
+    ran; and `lane_busy`, the share of that time any model span ran (FIFO servers too)."""
     out: dict = {}
+    spans = []
     wall = max(1, t1_ns - t0_ns)
     for r in logs.read(server_log):
+        if r.get("kind") == "span" and r.get("stage") in ("vision", "observe", "predictor", "generate"):
+            if t0_ns <= int(r["t0_ns"]) <= t1_ns:
+                spans.append((int(r["t0_ns"]), int(r["t1_ns"])))
         if r.get("kind") != "batch" or not t0_ns <= int(r["t0_ns"]) <= t1_ns:
             continue
         s = out.setdefault(r["pass"], {"iterations": 0, "members": 0, "largest": 0, "busy_ns": 0})
@@ -204,7 +233,7 @@ def batch_stats(server_log, t0_ns: int, t1_ns: int) -> dict:
         s["members"] += int(r["size"])
         s["largest"] = max(s["largest"], int(r["size"]))
         s["busy_ns"] += int(r["t1_ns"]) - int(r["t0_ns"])
-    return {
+    stats = {
         k: {
             "iterations": s["iterations"],
             "mean_size": s["members"] / s["iterations"],
@@ -213,3 +242,17 @@ def batch_stats(server_log, t0_ns: int, t1_ns: int) -> dict:
         }
         for k, s in sorted(out.items())
     }
+    return {**stats, "lane_busy": _union(spans) / wall} if spans else stats
+
+
+def _union(spans: list[tuple[int, int]]) -> int:
+    """The time covered by `spans` (they may overlap: a batch's members share its times)."""
+    total, end = 0, None
+    for a, b in sorted(spans):
+        if end is None or a > end:
+            total += b - a
+            end = b
+        elif b > end:
+            total += b - end
+            end = b
+    return total
