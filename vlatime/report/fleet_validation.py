@@ -26,7 +26,7 @@ from vlatime import __version__
 from vlatime.atomic import write_manifest, write_text
 from vlatime.manifest import VALIDATION
 from vlatime.report.document import Document
-from vlatime.report.trace import span_event
+from vlatime.report.trace import TRACE_TRACKS, span_event
 from vlatime.simulate.run import slug
 from vlatime.validate.fidelity import TARGETS
 
@@ -117,6 +117,10 @@ def fleet_trace(f, until_ms: float = TRACE_MS) -> dict:
     for c in f.checks:
         pid = 10 + c.robot
         events.append({"ph": "M", "name": "process_name", "pid": pid, "tid": 0, "args": {"name": f"robot {c.robot}"}})
+        events += [
+            {"ph": "M", "name": "thread_name", "pid": pid, "tid": tid, "args": {"name": name}}
+            for name, tid in TRACE_TRACKS.items()
+        ]
         for sp in to_run(logs.read(c.log)).events:
             if sp.start + c.start_ms < until_ms:
                 ev = span_event(sp)
@@ -128,7 +132,12 @@ def fleet_trace(f, until_ms: float = TRACE_MS) -> dict:
         for r in logs.read(f.server_log):
             if r.get("kind") != "batch" or not t0 <= int(r["t0_ns"]) < t0 + until_ms * 1e6:
                 continue
-            tid = lanes.setdefault(r["lane"], len(lanes) + 1)
+            if r["lane"] not in lanes:
+                lanes[r["lane"]] = len(lanes) + 1
+                events.append(
+                    {"ph": "M", "name": "thread_name", "pid": 1, "tid": lanes[r["lane"]], "args": {"name": r["lane"]}}
+                )
+            tid = lanes[r["lane"]]
             events.append(
                 {
                     "name": f"{r['pass']} x{r['size']}",
