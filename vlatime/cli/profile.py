@@ -46,6 +46,9 @@ def profile_command(
         "--cameras",
         help="with --env lift: render the cameras in observe, or fixed frames (as vlatime validate's client sends)",
     ),
+    batch: Optional[str] = typer.Option(
+        None, "--batch", help="also time each model stage over batches of these sizes, e.g. 1,2,4,8 or 1..8"
+    ),
 ) -> None:
     """Time observe, expert steps, RTC guided step, predictor and execute on real components (or a live server)."""
     from vlatime.commands.profile import profile_main
@@ -66,4 +69,5 @@ def profile_command(
         server=server,
         cameras=cameras,
         pattern=pattern,
+        batch=batch,
     )
