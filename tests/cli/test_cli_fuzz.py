@@ -98,6 +98,7 @@ BAD_BATCHING = [
     "continuous",
 ]
 BAD_STAGGER = ["-1", "nan", "inf", "randomly", "", "1e308", "ä"]
+BAD_ROBOT_CORES = ["0", "-1", "1.5", "x", "", "99999999999999999999999"]
 BAD_TARGETS = ["T_halt_ms", "nope<=1", "T_halt_ms<=nan", "T_halt_ms<=", "", "ä<=1", "T_halt_ms<=1e400"]
 #: `whatif --batch` sizes past their checks (`vlatime.whatif.batch.parse_sizes`).
 BAD_BATCHES = ["0", "1,1", "4..1", "1..100000", "1,99999", "a", "", "2.5"]
@@ -216,6 +217,8 @@ def _valid(tmp: Path) -> dict[str, list[str]]:
             "5",
             "--control-hz",
             "20",
+            "--robot-cores",
+            "1",
             "--plot",
             str(tmp / "f.png"),
             "--out",
@@ -287,6 +290,7 @@ FLEET_BAD = {
     "--execute": BAD_NAMES,
     "--stagger": BAD_STAGGER,
     "--target": BAD_TARGETS,
+    "--robot-cores": BAD_ROBOT_CORES,
 }
 """The values `vlatime fleet` gets wrong per option (the others: the shared ones below)."""
 

@@ -68,6 +68,17 @@ OutOpt = Annotated[
 ]
 
 
+RobotCoresOpt = Annotated[
+    Optional[int],
+    Opt(
+        "--robot-cores",
+        metavar="K",
+        help="the robots' env.steps share K cores (a bench running every robot on one computer); "
+        "default: a computer per robot",
+    ),
+]
+
+
 @app.command("fleet")
 def fleet_command(
     pipeline: PipelineOpt,
@@ -87,6 +98,7 @@ def fleet_command(
     plot: PlotOpt = None,
     out: OutOpt = None,
     network: NetworkOpt = None,
+    robot_cores: RobotCoresOpt = None,
 ) -> None:
     """Many robots on one policy server: T_action, T_halt, deadline misses, queueing and the capacity per batching."""
     from vlatime.commands.fleet import FleetRequest, fleet_text
@@ -109,5 +121,6 @@ def fleet_command(
         plot,
         out,
         network,
+        robot_cores,
     )
     typer.echo(fleet_text(req), nl=False)

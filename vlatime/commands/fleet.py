@@ -44,6 +44,7 @@ class FleetRequest:
     plot: Optional[str | os.PathLike] = None
     out: Optional[str | os.PathLike] = None
     network: Optional[str] = None
+    robot_cores: Optional[int] = None
 
 
 def _check_outputs(req: FleetRequest) -> None:
@@ -82,6 +83,7 @@ def fleet_text(req: FleetRequest) -> str:
         req.params,
         req.deterministic,
         network=req.network,
+        robot_cores=req.robot_cores,
     )
     if req.plot is not None:
         from vlatime.report.plots.fleet import fleet_chart
@@ -154,6 +156,7 @@ def table(study: FleetStudy) -> str:
         f"execute {s['execute']}, stagger {stagger}{cost}, {seeds} seed{'s' if seeds > 1 else ''}"
         + (", deterministic" if s["deterministic"] else "")
         + (f", over {s['network']}" if "network" in s else "")
+        + (f", robots' env.steps on {s['robot_cores']} shared core(s)" if "robot_cores" in s else "")
     )
     rows = study.summary()
     closed = any(not math.isnan(r["closed_form.T_action_ms"]) for r in rows)

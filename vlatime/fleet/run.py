@@ -85,6 +85,22 @@ def robot_links(
     return [for_run(link, p.params, profile, deterministic) for p in plans]
 
 
+#: The most cores the robots may share: more than a fleet has robots.
+MAX_ROBOT_CORES = 4096
+
+
+def check_robot_cores(cores) -> Optional[int]:
+    """The cores the robots share (`--robot-cores`), checked: a whole number from 1 to
+    `MAX_ROBOT_CORES`, or None."""
+    if cores is not None and (
+        isinstance(cores, bool) or not isinstance(cores, int) or not 1 <= cores <= MAX_ROBOT_CORES
+    ):
+        raise VlatimeError(
+            f"--robot-cores: the robots' cores are a whole number from 1 to {MAX_ROBOT_CORES}, got {cores!r}"
+        )
+    return cores
+
+
 def simulate_fleet(
     plans: Sequence[RobotPlan],
     profile: Profile,
@@ -97,6 +113,7 @@ def simulate_fleet(
     mix: str = "",
     detailed: bool = False,
     network: NetworkLike = None,
+    robot_cores: Optional[int] = None,
 ) -> FleetRun:
     """Simulate the fleet of `plans` (see `plan_fleet`) sharing one accelerator under
     `batching` until every robot has executed `actions` actions.
@@ -107,20 +124,27 @@ def simulate_fleet(
     batch of two or more is costed (`vlatime.fleet.costs`). `network` (a preset,
     a trace or link file, a `Link`; `vlatime.simulate.network`) puts the same link
     between each robot and the server (`robot_links`); a fleet over one has no
-    closed form, as one robot over one has none. A batch the profile cannot
-    cost is refused before anything runs.
+    closed form, as one robot over one has none. `robot_cores` puts every
+    robot's env.steps on that many shared cores (`vlatime.fleet.host`: a bench
+    running its robots on one computer); None gives each robot a computer of its
+    own. A batch the profile cannot cost is refused before anything runs.
     """
     check_memory(len(plans), actions)
+    check_robot_cores(robot_cores)
     links = robot_links(plans, network, profile, deterministic)
     run_prof = profile.deterministic() if deterministic else profile
     cost = BatchCost(run_prof, batch_cost, seed)
     cost.check(pass_kinds(plans, run_prof), batching.largest(len(plans)))
-    world = FleetWorld(plans, run_prof, actions, seed, batching, cost, detailed, links)
+    world = FleetWorld(plans, run_prof, actions, seed, batching, cost, detailed, links, robot_cores)
     world.run()
     out = fleet_run(world, batching.label, seed, profile.name, deterministic)
     out.mix = mix
+    if world.host is not None:
+        out.notes.append(f"the robots' env.steps share {robot_cores} core{'s' * (robot_cores > 1)}")
     if links is not None:
         out.notes.append(network_note(links[0].link))
+    elif deterministic and world.host is not None:
+        out.notes.append("no closed form: the robots share cores")
     elif deterministic:
         cf, why = fleet_closed_form(plans, run_prof.stages, batching.policy, stagger, run_prof.accelerator_concurrent)
         out.closed_form = cf

@@ -21,7 +21,15 @@ import numpy as np
 from vlatime.errors import VlatimeError
 from vlatime.fleet.costs import BatchCost
 from vlatime.fleet.metrics import FleetRun
-from vlatime.fleet.run import check_memory, mix_label, pass_kinds, plan_fleet, robot_links, simulate_fleet
+from vlatime.fleet.run import (
+    check_memory,
+    check_robot_cores,
+    mix_label,
+    pass_kinds,
+    plan_fleet,
+    robot_links,
+    simulate_fleet,
+)
 from vlatime.fleet.schedulers import Batching, parse_batchings
 from vlatime.fleet.spec import (
     FLEET_METRICS,
@@ -175,6 +183,7 @@ def fleet(
     params: Optional[Mapping[str, Any]] = None,
     deterministic: bool = False,
     network: NetworkLike = None,
+    robot_cores: Optional[int] = None,
 ) -> FleetStudy:
     """Simulate fleets of each size in `robots` running `pipeline` (groups
     `NAME[:COUNT][@HZ]`, see `vlatime.fleet.spec`) on one server of `profile`,
@@ -188,7 +197,9 @@ def fleet(
     where it has them. `network` (a preset, a trace or link file, a
     `Link`) is the link between each robot and the server, one for all, each
     robot drawing its own messages on it (`vlatime.fleet.run.robot_links`).
-    Everything is checked before the first run.
+    `robot_cores` puts every robot's env.steps on that many shared cores (a
+    bench running its robots on one computer, `vlatime.fleet.host`); None
+    gives each robot its own. Everything is checked before the first run.
     """
     groups = parse_groups(pipeline)
     sizes = _sizes(robots)
@@ -203,6 +214,7 @@ def fleet(
     _check_work(sizes, len(policies), len(seed_list), actions)
     check_memory(max(sizes), actions)
     link = load_network(network)
+    check_robot_cores(robot_cores)
     prof = resolve_profile(profile)
     if hz is None:
         hz = 1000.0 / prof.control_period_ms if prof.control_period_ms else DEFAULT_HZ
@@ -220,7 +232,19 @@ def fleet(
             for seed in seed_list:
                 plans = plan_fleet(groups, n, prof, hz, execute, spacing, params, seed)
                 runs.append(
-                    simulate_fleet(plans, prof, b, actions, seed, deterministic, batch_cost, spacing, mix, network=link)
+                    simulate_fleet(
+                        plans,
+                        prof,
+                        b,
+                        actions,
+                        seed,
+                        deterministic,
+                        batch_cost,
+                        spacing,
+                        mix,
+                        network=link,
+                        robot_cores=robot_cores,
+                    )
                 )
     settings = {
         "control_hz": hz,
@@ -232,4 +256,6 @@ def fleet(
     }
     if link is not None:  # a study without a network reads as before there were links
         settings["network"] = link.id
+    if robot_cores is not None:
+        settings["robot_cores"] = robot_cores
     return FleetStudy(runs, sizes, [b.label for b in policies], seed_list, goals, prof.name, mix, actions, settings)

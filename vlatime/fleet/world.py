@@ -23,6 +23,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from vlatime.fleet.costs import BatchCost
+from vlatime.fleet.host import SharedCores
 from vlatime.fleet.schedulers import Batching, Occupancy, Port
 from vlatime.fleet.seeds import robot_seed
 from vlatime.fleet.spec import RobotPlan
@@ -60,10 +61,13 @@ class FleetWorld:
         cost: BatchCost,
         detailed: bool = False,
         links: Optional[Sequence[NetworkRun]] = None,
+        robot_cores: Optional[int] = None,
     ) -> None:
         self.plans = list(plans)
         self.actions = actions
         self.env = env = SimClock()
+        self.host = SharedCores(env, robot_cores) if robot_cores is not None else None
+        """The cores every robot's env.steps share (`vlatime.fleet.host`), or None: a computer each."""
         self.occupancy = Occupancy()
         if profile.accelerator_concurrent:
             self.lanes = {s: batching.make(env, cost, self.occupancy) for s in ACCELERATOR_STAGES}
@@ -94,6 +98,7 @@ class FleetWorld:
             network=link,
         )
         eng.robot.done_at = self.actions
+        eng.robot.host = self.host
         eng.robot.t0 = plan.offset_ms
         eng.robot.done.callbacks.append(lambda _ev, i=plan.index: self._finished(i))
         pipe = PIPELINES[plan.pipeline](eng, plan.params)

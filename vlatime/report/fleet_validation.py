@@ -160,6 +160,11 @@ def _machine() -> str:
     return f"{m['cpu']} ({m['cores']} cores; flags {', '.join(m['flags']) or 'none of note'})"
 
 
+def _cores(v) -> str:
+    n = len(v.cores.get("robots") or ()) or 1
+    return f"{n} core{'s' * (n > 1)}"
+
+
 def _intro(v, doc: Document) -> None:
     doc.h(1, f"vlatime fleet validation: {v.model} {v.preset}, --execute {v.execute}")
     link = f", every frame through the network emulator as `{v.network}`" if v.network else ""
@@ -168,11 +173,14 @@ def _intro(v, doc: Document) -> None:
         f"policy server (`vlatime serve --batching`){link}, against the fleet simulator. Machine: {_machine()}. "
         f"Cores: the server on {v.cores.get('server')}, the robots on {v.cores.get('robots')}"
         + (" (and the emulator with them)" if v.network else "")
-        + ": on this machine N robots share one core for their env.steps, which a real fleet's robots do not. "
+        + f": the N robots share {_cores(v)} for their env.steps, which a real fleet's robots (a computer each) "
+        "do not. "
         f"`replay`: each robot's single-robot replay from its own stage durations; `predicted`: robot i of the "
-        f"fleet simulator (started when the real robot started, same batching{', same link' if v.network else ''}) "
-        f"on `{v.profile}` (served, with its batch curves) over seeds; `at robot speed`: that prediction with the "
-        "robots' env.steps at the speed the robots ran them, which takes out the robots' sharing a core. `stages vs profile`: each robot's stages against the served profile's (a "
+        f"fleet simulator (started when the real robot started, same batching{', same link' if v.network else ''}, "
+        f"the robots' env.steps sharing {_cores(v)} as on this machine: `vlatime.fleet.host`) on `{v.profile}` "
+        "(served, with its batch curves) over seeds; `at robot speed`: the prediction with a computer per robot "
+        "and the robots' env.steps at the mean speed the robots ran them, which takes out the host model. "
+        "`stages vs profile`: each robot's stages against the served profile's (a "
         "server stage under batching holds its batch's cost too). Targets: replay within "
         f"{100 * TARGETS['replay']['T_action_ms']:g}% / {100 * TARGETS['replay']['T_halt_ms']:g}% and prediction "
         f"within {100 * TARGETS['predicted']['T_action_ms']:g}% / {100 * TARGETS['predicted']['T_halt_ms']:g}% on "

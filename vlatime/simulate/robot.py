@@ -115,6 +115,9 @@ class Robot:
         self.after_step: Optional[Callable[[Action, int], Work]] = None
         self.on_idle: Optional[Callable[[], Work]] = None
         self.tick: Optional[float] = None
+        self.host = None
+        """Where the robot's execute time is spent when it shares cores with other robots
+        (`vlatime.fleet.host.SharedCores`: `yield from host.work(ms)`); None: its own computer."""
         self.settle = False
         """Let what this instant woke (a request a hook just started) run before the
         action's execution: a real env.step blocks the loop, a simulated one takes
@@ -243,7 +246,13 @@ class Robot:
     def run(self) -> Iterator:
         """The control loop (a SimPy process generator): executes `n_actions`
         actions. Which loop runs is chosen here, from the hooks set by then."""
-        if self.mode == "measured" and self.tick is None and not self.settle and self.after_step is None:
+        if (
+            self.mode == "measured"
+            and self.tick is None
+            and not self.settle
+            and self.after_step is None
+            and self.host is None
+        ):
             return self._run_measured()
         return self._run_general()
 
@@ -351,7 +360,9 @@ class Robot:
             e = self.execute(a)
             if mode == "period":
                 e = P
-            if skip is None or not skip(e):
+            if self.host is not None and mode != "period":
+                yield from self.host.work(e)  # a step shares the robots' cores: it may take longer than e
+            elif skip is None or not skip(e):
                 yield timeout(e)
             if mode == "measured":
                 # Finished when executed: blocking work after it is robot idle time.

@@ -251,7 +251,16 @@ def _all_fleets(policies, runs, sizes, link, out_path: Path, prof_path: Path, pr
         for label, name, params, run_logs, before, after in pending:
             predict_from = served_curves(state[batching][pattern_of(name)], prof)
             check = check_fleet(
-                label, name, params, batching, link, run_logs, predict_from, args["execute"], args["seeds"]
+                label,
+                name,
+                params,
+                batching,
+                link,
+                run_logs,
+                predict_from,
+                args["execute"],
+                args["seeds"],
+                robot_cores=len(args["client_cores"]),  # every robot is pinned to all of them
             )
             check.load_before, check.load_after = before, after
             check.window_ns = _window(run_logs)

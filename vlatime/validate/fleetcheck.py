@@ -153,9 +153,11 @@ def predict(
     execute: str,
     network,
     seeds: int,
+    robot_cores: Optional[int] = None,
 ):
     """The fleet simulator's runs (one per seed) of `len(starts_ms)` robots of `pipeline`, robot i
-    starting at `starts_ms[i]`, under `batching`, over the link `network` (or none)."""
+    starting at `starts_ms[i]`, under `batching`, over the link `network` (or none), the robots'
+    env.steps on `robot_cores` shared cores (None: a computer each)."""
     from vlatime.fleet.run import plan_fleet, simulate_fleet
     from vlatime.fleet.schedulers import parse_batching
     from vlatime.fleet.spec import Group
@@ -164,7 +166,10 @@ def predict(
     plans = plan_fleet([Group(pipeline)], len(starts_ms), profile, hz, execute, 0.0, params)
     plans = [replace(p, offset_ms=float(s)) for p, s in zip(plans, starts_ms)]
     policy = parse_batching(batching)
-    return [simulate_fleet(plans, profile, policy, actions, seed=s, network=network) for s in range(seeds)]
+    return [
+        simulate_fleet(plans, profile, policy, actions, seed=s, network=network, robot_cores=robot_cores)
+        for s in range(seeds)
+    ]
 
 
 def starts(runs: Sequence[LiveRun]) -> list[float]:
@@ -183,14 +188,16 @@ def check_fleet(
     profile: Profile,
     execute: str,
     seeds: int,
+    robot_cores: Optional[int] = None,
 ) -> FleetCheck:
-    """The checks of one finished fleet whose robots' logs are `run_logs`, predicted from `profile`."""
+    """The checks of one finished fleet whose robots' logs are `run_logs`, predicted from `profile`
+    with the robots' env.steps on `robot_cores` shared cores (None: a computer each)."""
     from vlatime.validate.run import with_saliency
 
     runs = [to_run(logs.read(p)) for p in run_logs]
     at = starts(runs)
     n = min(r.actions for r in runs)
-    predicted = predict(pipeline, params, profile, batching, at, n, execute, network, seeds)
+    predicted = predict(pipeline, params, profile, batching, at, n, execute, network, seeds, robot_cores)
     drifts = [stage_drift(r.durations, profile.stages) for r in runs]
     robot_drift = {k: float(np.mean([d[k] for d in drifts])) for k in ROBOT_STAGES if all(k in d for d in drifts)}
     retimed = predict(pipeline, params, at_run_speed(profile, robot_drift), batching, at, n, execute, network, seeds)
