@@ -99,6 +99,12 @@ def test_a_mixed_fleet_with_rates_and_random_starts(run_cli):
         (("--seeds", "1,1"), "repeated seed"),
         (("--network", "nope"), "unknown network 'nope'"),
         (("--network", "5g", "--set", "transport=2"), "both set the transport"),
+        (("--robot-cores", "0"), "--robot-cores"),
+        (("--device", "a800"), "give --target too"),
+        (("--device", "a800,a800", "--target", "T_halt_ms<=50"), "names a device twice"),
+        (("--device", "no-gpu", "--target", "T_halt_ms<=50"), "no-gpu"),
+        (("--device", "a800", "--target", "T_halt_ms<=50", "--plot", "/tmp/x.png"), "without --device"),
+        (("--device", "a800", "--target", "T_halt_ms<=50", "--deterministic"), "without --deterministic"),
     ],
 )
 def test_every_mistake_is_one_line_and_exit_2(run_cli, args, needle):
@@ -122,3 +128,26 @@ def test_a_fleet_over_a_network_says_so_and_adds_the_links_time(run_cli, tmp_pat
     trace.write_text("rtt_ms\n12\n40\n")
     res = run_cli(*SMALL, "--network", str(trace), "-f", "csv")
     assert res.code == 0 and len(res.out.strip().splitlines()) == 4, res.err
+
+
+def test_the_capacity_table_per_device(run_cli, tmp_path):
+    args = ("fleet", "-p", "afm", "-r", "1..3", "-n", "150", "-b", "fifo,continuous", "--target", "T_action_ms<=50")
+    res = run_cli(*args, "--device", "a800,l4,orin-nano")
+    assert res.code == 0, res.err
+    assert "capacity under T_action_ms<=50" in res.out and "does not fit" in res.out
+    doc = json.loads(run_cli(*args, "--device", "a800,l4", "-f", "json").out)
+    rows = {(r["device"], r["batching"]): r for r in doc["capacity"]}
+    assert set(rows) == {("a800", "fifo"), ("a800", "continuous"), ("l4", "fifo"), ("l4", "continuous")}
+    assert all(r["fits"] and r["max_batch"] == 3 for r in rows.values())
+    pq = tmp_path / "d.parquet"
+    assert run_cli(*args, "--device", "a800,l4", "--out", str(pq)).code == 0
+    import pandas as pd
+
+    assert set(pd.read_parquet(pq)["device"]) == {"a800", "l4"}
+
+
+def test_robots_on_one_core_say_so_and_run_slower(run_cli):
+    free = json.loads(run_cli(*SMALL, "-f", "json").out)
+    shared = json.loads(run_cli(*SMALL, "--robot-cores", "1", "-f", "json").out)
+    assert "robot_cores" not in free["fleet"] and shared["fleet"]["robot_cores"] == 1
+    assert any("share 1 core" in n for n in shared["notes"])

@@ -79,6 +79,17 @@ RobotCoresOpt = Annotated[
 ]
 
 
+DeviceOpt = Annotated[
+    Optional[str],
+    Opt(
+        "--device",
+        metavar="A,B",
+        help="what-if devices (vlatime whatif --list-devices): the same fleets on each one's predicted profile "
+        "and batch curves, derived from --profile; prints the capacity table per device (needs --target)",
+    ),
+]
+
+
 @app.command("fleet")
 def fleet_command(
     pipeline: PipelineOpt,
@@ -99,6 +110,7 @@ def fleet_command(
     out: OutOpt = None,
     network: NetworkOpt = None,
     robot_cores: RobotCoresOpt = None,
+    device: DeviceOpt = None,
 ) -> None:
     """Many robots on one policy server: T_action, T_halt, deadline misses, queueing and the capacity per batching."""
     from vlatime.commands.fleet import FleetRequest, fleet_text
@@ -122,5 +134,6 @@ def fleet_command(
         out,
         network,
         robot_cores,
+        device,
     )
     typer.echo(fleet_text(req), nl=False)

@@ -45,6 +45,7 @@ class FleetRequest:
     out: Optional[str | os.PathLike] = None
     network: Optional[str] = None
     robot_cores: Optional[int] = None
+    device: Optional[str] = None
 
 
 def _check_outputs(req: FleetRequest) -> None:
@@ -68,6 +69,10 @@ def fleet_text(req: FleetRequest) -> str:
     """Everything `vlatime fleet` does, returning what it prints. Every option is
     checked, the outputs' paths included, before the first fleet runs."""
     _check_outputs(req)
+    if req.device is not None:
+        from vlatime.commands.fleet_devices import device_text
+
+        return device_text(req)
     study = fleet(
         req.pipeline,
         req.robots,
