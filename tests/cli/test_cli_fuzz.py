@@ -265,7 +265,17 @@ def _valid(tmp: Path) -> dict[str, list[str]]:
         ],
         "whatif-fleet-network": ["whatif", "--device", "a800,l4", "-p", "afm", "-n", "40", "--network", "5g"],
         "fleet-device": [
-            "fleet", "-p", "afm", "-r", "1,2", "-n", "40", "--device", "a800,l4", "--target", "T_halt_ms<=400",
+            "fleet",
+            "-p",
+            "afm",
+            "-r",
+            "1,2",
+            "-n",
+            "40",
+            "--device",
+            "a800,l4",
+            "--target",
+            "T_halt_ms<=400",
         ],  # fmt: skip
         "fleet-network": ["fleet", "-p", "afm+aeo:2,sync", "-r", "1..3", "-n", "30", "--network", "wifi6"],
         "fleet-network-trace": [
