@@ -78,3 +78,59 @@ def test_steps_late_in_a_long_run_still_finish():
 def test_a_host_has_one_core_or_more(cores):
     with pytest.raises(ValueError, match="one core or more"):
         SharedCores(simpy.Environment(), cores)
+
+
+def _costs(cores: int, steps: list[tuple[float, float]], cold_ms: float = 100.0) -> list[float]:
+    """The work each (start, warm ms) step was charged on a host of `cores`: `cold_ms` where
+    its core was cold (each starts on its own process, as robots do)."""
+    env = simpy.Environment()
+    host = SharedCores(env, cores)
+    cost = [0.0] * len(steps)
+
+    def one(i, at, ms):
+        yield env.timeout(at)
+        cost[i] = ms if not host.cold() else cold_ms
+        yield from host.work(ms, lambda: cold_ms)
+
+    for i, (at, ms) in enumerate(steps):
+        env.process(one(i, at, ms))
+    env.run()
+    assert host.cold_steps == sum(c == cold_ms for c in cost)
+    return cost
+
+
+def test_a_step_after_the_core_idled_is_cold_and_one_back_to_back_warm():
+    # the first finds the core idle since the host started (cold: 1-101); the second starts as
+    # it ends (warm: 101-103); the third after a 0.5 ms gap (< COLD_IDLE_MS) is warm, the fourth
+    # after 5 ms cold
+    assert _costs(1, [(1.0, 2.0), (101.0, 2.0), (103.5, 2.0), (110.5, 2.0)]) == [100.0, 2.0, 2.0, 100.0]
+
+
+def test_a_step_beside_a_running_one_on_one_core_is_warm():
+    # the core idled before the first (cold); the second joins it on a busy core
+    assert _costs(1, [(2.0, 10.0), (5.0, 3.0)]) == [100.0, 3.0]
+
+
+def test_a_step_at_the_hosts_start_is_warm():
+    assert _costs(1, [(0.0, 2.0)]) == [2.0]
+
+
+def test_with_a_free_core_a_step_takes_the_core_freed_last():
+    # two cores, cold costs 5: A (1-6) and B (2-7) find cores unused since the start: cold.
+    # C at 7.5 takes B's core, idle 0.5 ms: warm (7.5-8.5). D at 8 finds one core busy (C's)
+    # and A's idle since 6: cold. E at 9 takes C's core, freed at 8.5: warm.
+    steps = [(1.0, 1.0), (2.0, 1.0), (7.5, 1.0), (8.0, 1.0), (9.0, 1.0)]
+    assert _costs(2, steps, cold_ms=5.0) == [5.0, 5.0, 1.0, 5.0, 1.0]
+
+
+def test_without_a_cold_cost_a_step_is_its_own_work():
+    env = simpy.Environment()
+    host = SharedCores(env, 1)
+
+    def one():
+        yield env.timeout(50.0)
+        yield from host.work(3.0)
+
+    env.process(one())
+    env.run()
+    assert env.now == pytest.approx(53.0) and host.cold_steps == 0 and host.busy_ms == pytest.approx(3.0)

@@ -123,3 +123,24 @@ def test_fit_picks_the_right_family():
     assert isinstance(fit(rng.lognormal(np.log(50), 0.6, 400)), LogNormal)
     assert isinstance(fit(np.abs(rng.normal(30, 9, 2000))), Normal)  # symmetric, wide: not lognormal
     assert isinstance(fit([5.0, 5.0, 5.0]), Constant)
+
+
+def test_a_profile_without_a_cold_step_is_written_as_before(tmp_path):
+    # the shipped files hold no execute_cold, and a profile written back holds none either
+    from conftest import ROOT
+
+    for path in sorted((ROOT / "profiles").glob("*.json")):
+        p = load_profile(path)
+        assert "execute_cold" not in json.loads(path.read_text(encoding="utf-8"))["stages"]
+        written = json.loads(p.to_json())
+        assert "execute_cold" not in written["stages"] and "reply_transport" in written["stages"], path.name
+        assert load_profile(p.save(tmp_path / path.name)) == p
+
+
+def test_a_cold_step_is_an_optional_stage_that_round_trips(tmp_path, default_profile):
+    assert default_profile.stages.execute_cold is None
+    st = default_profile.stages.model_copy(update={"execute_cold": Gamma(shape=4.0, scale_ms=5.0)})
+    p = default_profile.model_copy(update={"stages": st})
+    back = load_profile(p.save(tmp_path / "cold.json"))
+    assert back.stages.execute_cold == st.execute_cold
+    assert back.deterministic().stages.execute_cold == Constant(value_ms=20.0)

@@ -9,7 +9,16 @@ robot's control period, so the host is modelled as processor sharing: with n
 steps running on k cores each advances at min(1, k / n) of its own speed, and
 a step of e ms of work ends when its e ms are done.
 
-`SharedCores.work(ms)` is the hook the robot's control loop spends an action's
+A core that idled runs the next step slower (the profile's `execute_cold`,
+`vlatime.profile.schema.COLD_IDLE_MS`), and on a shared host the idling is
+the core's, not the robot's: a robot that halted steps warm on a core its
+neighbours kept busy. A step starting while n < k steps run takes the idle
+core that was freed last (a scheduler keeps a task near its warm caches), and
+it is cold when that core has run no step for `cold_idle_ms` or more (since
+the host started, for a core never used); with n >= k steps running, it
+shares a busy core and is warm.
+
+`SharedCores.work(ms, cold)` is the hook the robot's control loop spends an action's
 execute time through (`vlatime.simulate.robot.Robot.host`); nothing else runs
 on the host (the robots' other work, encoding and decoding messages, is the
 transport legs' and not shared).
@@ -17,9 +26,11 @@ transport legs' and not shared).
 
 from __future__ import annotations
 
-from typing import Iterator
+from typing import Callable, Iterator, Optional
 
 import simpy
+
+from vlatime.profile.schema import COLD_IDLE_MS
 
 #: Work left below this (ms), or this share of the clock's reading, is done: what float
 #: rounding leaves of a finished step.
@@ -29,7 +40,7 @@ _DONE_MS, _DONE_REL = 1e-9, 1e-12
 class SharedCores:
     """`cores` cores shared by processor sharing among the steps running on them."""
 
-    def __init__(self, env: simpy.Environment, cores: int) -> None:
+    def __init__(self, env: simpy.Environment, cores: int, cold_idle_ms: float = COLD_IDLE_MS) -> None:
         if isinstance(cores, bool) or not isinstance(cores, int) or cores < 1:
             raise ValueError(f"a host has one core or more, got {cores!r}")
         self.env = env
@@ -37,6 +48,11 @@ class SharedCores:
         self._left: dict[simpy.Event, float] = {}  # each running step's work left, ms at full speed
         self._since = env.now
         self._timer = 0  # the generation of the one pending completion timer
+        self.cold_idle_ms = cold_idle_ms
+        # When the host last went down to j running steps (j < cores): the idle cores, freed last first.
+        self._freed = [env.now] * cores
+        self.cold_steps = 0
+        """Steps that started on a core idle long enough to be cold (and had a cold cost)."""
         self.busy_ms = 0.0
         """Core time the steps used (each step's own ms of work)."""
         self.peak = 0
@@ -51,8 +67,17 @@ class SharedCores:
         n = len(self._left)
         return min(1.0, self.cores / n) if n else 1.0
 
-    def work(self, ms: float) -> Iterator[simpy.Event]:
-        """Spend `ms` of work on the host (a SimPy generator: `yield from host.work(ms)`)."""
+    def cold(self) -> bool:
+        """Whether a step starting now finds its core cold (see the module docstring)."""
+        n = len(self._left)
+        return n < self.cores and self.env.now - self._freed[n] >= self.cold_idle_ms
+
+    def work(self, ms: float, cold: Optional[Callable[[], float]] = None) -> Iterator[simpy.Event]:
+        """Spend `ms` of work on the host (a SimPy generator: `yield from host.work(ms)`); where
+        the step finds its core cold, `cold()` instead (drawn only then), if given."""
+        if cold is not None and self.cold():
+            ms = cold()
+            self.cold_steps += 1
         if ms <= 0:
             return
         self._advance()
@@ -88,5 +113,7 @@ class SharedCores:
         tol = max(_DONE_MS, abs(self.env.now) * _DONE_REL)
         for ev in [ev for ev, left in self._left.items() if left <= tol]:
             del self._left[ev]
+            if len(self._left) < self.cores:
+                self._freed[len(self._left)] = self.env.now
             ev.succeed()
         self._arm()

@@ -145,6 +145,8 @@ def simulate_fleet(
         out.notes.append(network_note(links[0].link))
     elif deterministic and world.host is not None:
         out.notes.append("no closed form: the robots share cores")
+    elif deterministic and run_prof.stages.execute_cold is not None:
+        out.notes.append("no closed form: the profile's cold steps (execute_cold) cost apart")
     elif deterministic:
         cf, why = fleet_closed_form(plans, run_prof.stages, batching.policy, stagger, run_prof.accelerator_concurrent)
         out.closed_form = cf

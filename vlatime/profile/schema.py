@@ -41,8 +41,14 @@ STAGES = (
     "guided_step",
     "observe_vision",
     "reply_transport",
+    "execute_cold",
 )
 """Latency stages a profile can hold (`denoise_steps` is a count, kept beside them)."""
+
+COLD_IDLE_MS = 1.0
+"""A step is cold when the robot's core idled at least this long (ms) before it
+began: the modelling rule behind `execute_cold` (benchmarks/shared_core_ab.py
+measures what an idle gap before an env.step costs it)."""
 
 BatchSize = Annotated[int, Field(ge=1, le=MAX_BATCH)]
 
@@ -102,7 +108,12 @@ class Stages(_Strict):
     - expert_step: one action-expert forward; AFM pays one per action.
     - expert_step_chunk: one Euler step over a whole chunk (defaults to expert_step).
     - denoise_steps: Euler steps per chunk (a count).
-    - execute: one action on the robot, or one simulator step.
+    - execute: one action on the robot, or one simulator step; where
+      `execute_cold` is given, one whose step follows another with no idle gap (warm).
+    - execute_cold: one action whose step starts after the robot (its core)
+      idled at least `COLD_IDLE_MS`: a core that idled runs the next step slower
+      (caches, frequency), so a robot that halts pays more on its first action
+      after the halt. Without it every action takes `execute`.
     - predictor: one saliency-predictor call (AEO): the predictor's own network,
       which reads the first image's vision embedding that observe computes anyway.
     - transport: one-way latency of one message between robot and server (of a
@@ -127,6 +138,7 @@ class Stages(_Strict):
     guided_step: Optional[Distribution] = None
     observe_vision: Optional[Distribution] = None
     reply_transport: Optional[Distribution] = None
+    execute_cold: Optional[Distribution] = None
     batch: dict[Literal[BATCH_STAGES], dict[BatchSize, Distribution]] = Field(
         default_factory=dict,
         description="per model stage, its latency for a batch of B passes at each measured B "
@@ -180,9 +192,11 @@ class Profile(_Strict):
         return batch.batch_cost(self, stage, B)
 
     def to_json(self) -> str:
-        # a profile without batch curves is written as before they existed
-        skip = None if self.stages.batch else {"stages": {"batch"}}
-        return self.model_dump_json(indent=2, exclude_none=False, exclude=skip) + "\n"
+        # a profile without batch curves or a cold step is written as before they existed
+        skip = {"batch"} if not self.stages.batch else set()
+        if self.stages.execute_cold is None:
+            skip.add("execute_cold")
+        return self.model_dump_json(indent=2, exclude_none=False, exclude={"stages": skip} if skip else None) + "\n"
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write atomically (temporary file, then rename)."""

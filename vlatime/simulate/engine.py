@@ -87,6 +87,8 @@ class Engine:
         else:
             self.accelerator = accelerator(self)
         self.robot = Robot(self.env, self.log, None, n_actions, execution, period_ms, draw=self.draw["execute"])
+        # A profile that tells cold steps from warm ones (`execute` is then the warm ones').
+        self.robot.cold_draw = self.draw.get("execute_cold")
         self.server = SimServer(self)
         self.observations = 0
 

@@ -32,6 +32,7 @@ from typing import Callable, Iterable, Iterator, Optional
 import simpy
 
 from vlatime.errors import VlatimeError
+from vlatime.profile.schema import COLD_IDLE_MS
 from vlatime.timeline.events import EXECUTE
 
 EXECUTION_MODES = ("measured", "period", "paced")
@@ -117,7 +118,12 @@ class Robot:
         self.tick: Optional[float] = None
         self.host = None
         """Where the robot's execute time is spent when it shares cores with other robots
-        (`vlatime.fleet.host.SharedCores`: `yield from host.work(ms)`); None: its own computer."""
+        (`vlatime.fleet.host.SharedCores`: `yield from host.work(ms, cold)`); None: its own computer."""
+        self.cold_draw: Optional[Callable[[], float]] = None
+        """The execute time of a cold step (the profile's `execute_cold`), one that starts
+        `cold_idle_ms` or more after the robot's previous step ended (the robot's clock start
+        for the first; with a `host`, the host judges by its cores); None: every step is `execute`'s."""
+        self.cold_idle_ms = COLD_IDLE_MS
         self.settle = False
         """Let what this instant woke (a request a hook just started) run before the
         action's execution: a real env.step blocks the loop, a simulated one takes
@@ -252,6 +258,7 @@ class Robot:
             and not self.settle
             and self.after_step is None
             and self.host is None
+            and self.cold_draw is None
         ):
             return self._run_measured()
         return self._run_general()
@@ -323,7 +330,8 @@ class Robot:
         mode, P = self.mode, self.period_ms
         skip = getattr(env, "skip", None)
         tick = self.tick
-        step_start = self.t0
+        step_start = idle_from = self.t0
+        cold = self.cold_draw if mode != "period" else None
         i = 0
         while i < self.n_actions:
             if q and (tick is None or q[0].ready <= env.now):
@@ -361,9 +369,13 @@ class Robot:
             if mode == "period":
                 e = P
             if self.host is not None and mode != "period":
-                yield from self.host.work(e)  # a step shares the robots' cores: it may take longer than e
-            elif skip is None or not skip(e):
-                yield timeout(e)
+                yield from self.host.work(e, cold)  # a step shares the robots' cores: it may take longer than e
+            else:
+                if cold is not None and env.now - idle_from >= self.cold_idle_ms:
+                    e = cold()
+                if skip is None or not skip(e):
+                    yield timeout(e)
+            idle_from = env.now
             if mode == "measured":
                 # Finished when executed: blocking work after it is robot idle time.
                 self._finish(a, i, start, env.now)

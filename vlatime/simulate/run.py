@@ -215,6 +215,8 @@ def choose_engine(engine: str, pipeline: str, params, keep_log: bool, actions: A
         why = f"a lossy link ({network.id}, loss {network.loss:g}): the vector engine has no resends"
     if why is None and profile is not None and profile.stages.reply_transport is not None:
         why = "a profile with a reply_transport stage (a served one): the vector engine draws one transport"
+    if why is None and profile is not None and profile.stages.execute_cold is not None:
+        why = "a profile with an execute_cold stage (a served one): the vector engine draws one execute"
     if engine == "vector" and why is not None:
         raise VlatimeError(f"the vector engine does not run this: {why}; use --engine simpy or auto")
     if engine == "vector" or (why is None and not keep_log):
@@ -287,8 +289,10 @@ def simulate(
     execution = resolve_execution(execute, prof, p)
     run_prof = prof.deterministic() if deterministic else prof
     net = for_run(link, p, prof, deterministic)
-    closed = cls.closed_form(run_prof.stages, p, execution) if net is None else None
+    cold = prof.stages.execute_cold is not None  # the closed forms know one execute time
+    closed = cls.closed_form(run_prof.stages, p, execution) if net is None and not cold else None
     notes = cls.notes(run_prof.stages, p) + ([] if net is None else [network_note(net.link)])
+    notes += ["no closed form: the profile's cold steps (execute_cold) cost apart"] if cold else []
     out = None
     if used == "vector":
         from vlatime.simulate.vector import simulate_vector

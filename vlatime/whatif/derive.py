@@ -135,7 +135,8 @@ def _resolve(profile: ProfileLike) -> Optional[Profile]:
 
 
 def _stages(rows: list[StageRow], src: Optional[Profile], target_spec, control_hz: float) -> Stages:
-    """The derived stages: predicted ones (source shapes scaled), execute and transport carried."""
+    """The derived stages: predicted ones (source shapes scaled), the robot's execute (and its
+    cold steps) and transport carried."""
     upd = {}
     for r in rows:
         dist = getattr(src.stages, r.stage, None) if src is not None else None
@@ -145,7 +146,7 @@ def _stages(rows: list[StageRow], src: Optional[Profile], target_spec, control_h
         else:
             upd[r.stage] = Constant(value_ms=r.prediction.ms)
     if src is not None:
-        upd.update(execute=src.stages.execute, transport=src.stages.transport)
+        upd.update(execute=src.stages.execute, execute_cold=src.stages.execute_cold, transport=src.stages.transport)
     else:
         upd.update(execute=Constant(value_ms=1000.0 / control_hz), transport=Constant(value_ms=0.0))
     return Stages(denoise_steps=target_spec.denoise_steps, **upd)
