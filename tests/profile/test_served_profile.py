@@ -27,7 +27,9 @@ def test_a_served_profile_times_its_pattern_through_the_server(served, tmp_path,
     assert p.name.endswith(f"(served, {pattern})")
     st = p.stages
     # Measured by the robot's real run: the model's actions in env.step, both legs apart.
-    assert st.execute.kind == "empirical" and len(st.execute.samples_ms) >= 50
+    # an action after the robot idled (the halts for a chunk) is its own stage where the run had enough
+    cold = st.execute_cold.samples_ms if st.execute_cold is not None else []
+    assert st.execute.kind == "empirical" and len(st.execute.samples_ms) + len(cold) >= 50
     assert st.transport.kind == "empirical" and st.reply_transport.kind == "empirical"
     step = st.expert_step if pattern == "stream" else st.expert_step_chunk
     assert step.kind == "empirical" and step.mean() > 0

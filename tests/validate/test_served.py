@@ -8,7 +8,7 @@ from conftest import constant_profile
 from vlatime.errors import VlatimeError
 from vlatime.runtime import logs
 from vlatime.runtime.convert import to_run
-from vlatime.validate.served import SERVED_STAGES, from_runs, patterns
+from vlatime.validate.served import MIN_SPLIT_SAMPLES, SERVED_STAGES, from_runs, patterns
 
 MS = 1_000_000
 T0 = 5_000 * MS
@@ -99,3 +99,66 @@ def test_each_pipeline_is_profiled_by_its_message_pattern():
     assert patterns(["sync", "rtc", "vlash"]) == ["chunk"]
     assert patterns(["afm+aeo"]) == ["stream"]
     assert patterns(["afm", "smolvla", "temporal-ensembling"]) == ["chunk", "stream"]
+
+
+def _cold_log(tmp_path, cycles):
+    """`_log`, with each cycle's second action (right after the first: warm) 0.5 ms shorter
+    than its first (after the halt for the chunk: cold)."""
+    path = _log(tmp_path, cycles)
+    records = list(logs.read(path))
+    for r in records:
+        if r.get("kind") == "span" and r["stage"] == "execute" and r["action"] % 2 == 1:
+            r["t1_ns"] -= MS // 2
+    out = logs.LogFile(tmp_path / "cold.jsonl")
+    for r in records:
+        out.write(r)
+    out.close()
+    return tmp_path / "cold.jsonl"
+
+
+def test_the_idle_before_each_action_is_read_from_the_spans(tmp_path):
+    run = to_run(logs.read(_cold_log(tmp_path, 3)))
+    # the first action; the second right after it; the next cycle's first after the halt
+    assert run.idle_before[:3] == [float("inf"), pytest.approx(0.0), pytest.approx(10.5)]
+    assert len(run.idle_before) == len(run.durations["execute"])
+
+
+def test_a_served_profile_tells_cold_actions_from_warm_ones(tmp_path):
+    p = from_runs(constant_profile(58, 18, 27), "chunk", [_cold_log(tmp_path, MIN_SPLIT_SAMPLES)])
+    assert p.stages.execute.samples_ms == pytest.approx([2.5] * MIN_SPLIT_SAMPLES)  # warm: back to back
+    assert p.stages.execute_cold.samples_ms == pytest.approx([3.0] * MIN_SPLIT_SAMPLES)  # after each halt
+    assert "execute_cold" in p.source.notes and sorted(p.raw_samples["execute_cold"]) == [3.0] * MIN_SPLIT_SAMPLES
+
+
+def test_too_few_of_either_kind_keeps_one_execute(tmp_path):
+    from vlatime.profile.distributions import Constant
+
+    # a base that had cold steps loses them with its execute: the runs' one execute holds every action
+    base = constant_profile(58, 18, 27, execute_cold=Constant(value_ms=40.0))
+    p = from_runs(base, "chunk", [_cold_log(tmp_path, MIN_SPLIT_SAMPLES - 1)])
+    assert p.stages.execute_cold is None
+    assert sorted(p.stages.execute.samples_ms) == pytest.approx(sorted([2.5, 3.0] * (MIN_SPLIT_SAMPLES - 1)))
+
+
+def test_the_replay_keeps_every_action_in_order(tmp_path):
+    from vlatime.runtime.convert import replay_profile
+
+    run = to_run(logs.read(_cold_log(tmp_path, MIN_SPLIT_SAMPLES)))
+    st = replay_profile(run, constant_profile(58, 18, 27)).stages
+    assert st.execute_cold is None
+    assert st.execute.samples_ms == pytest.approx([3.0, 2.5] * MIN_SPLIT_SAMPLES)
+
+
+@pytest.mark.parametrize(
+    "idle, split",
+    [
+        ([float("inf"), 0.0, 5.0, 0.2], ([2.0, 4.0], [1.0, 3.0])),
+        ([float("inf"), float("nan"), 5.0, 0.2], None),  # an action with no span: no split
+        ([float("inf"), 0.0], None),  # fewer idle times than actions
+    ],
+)
+def test_split_execute_by_the_idle_threshold(idle, split, monkeypatch):
+    import vlatime.validate.served as served
+
+    monkeypatch.setattr(served, "MIN_SPLIT_SAMPLES", 2)
+    assert served.split_execute([1.0, 2.0, 3.0, 4.0], idle) == split

@@ -40,6 +40,10 @@ class LiveRun:
     decisions: list[dict] = field(default_factory=list)
     durations: dict[str, list[float]] = field(default_factory=dict)
     jobs: dict[int, str] = field(default_factory=dict)
+    idle_before: list[float] = field(default_factory=list)
+    """How long the robot idled before each action of `durations["execute"]`, in its order (ms):
+    from the previous action's span end to its own span start; inf for the first, nan for one
+    with no span. `vlatime.validate.served` tells cold steps from warm ones by it."""
 
     @property
     def actions(self) -> int:
@@ -111,7 +115,19 @@ def to_run(records: Iterable[dict]) -> LiveRun:
         steps = {int(r["action"]): ms(r["t1_ns"]) - ms(r["t0_ns"]) for r in execs}
     mode = (header.get("execution") or {}).get("mode")
     run.durations = _durations(other, vision, steps, jobs, gated, ms, execs, mode)
+    run.idle_before = _idle_before(execs, sorted(steps), ms)
     return run
+
+
+def _idle_before(execs: list, actions: list[int], ms) -> list[float]:
+    """`LiveRun.idle_before` of `actions` (`execs` sorted by action)."""
+    gap: dict[int, float] = {}
+    prev_end = None
+    for r in execs:
+        start = ms(r["t0_ns"])
+        gap[int(r["action"])] = float("inf") if prev_end is None else start - prev_end
+        prev_end = ms(r["t1_ns"])
+    return [gap.get(a, float("nan")) for a in actions]
 
 
 #: The jobs whose work runs on the accelerator lane: their messages' legs reach the lane.

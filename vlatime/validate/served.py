@@ -16,18 +16,22 @@ runs' durations read by the replay's own rules (`vlatime.runtime.convert`), as
 empirical distributions, so the profile, the simulator and the replay mean one
 thing by each stage. A stage no pattern run measures (an RTC guided step, the
 saliency predictor) keeps the in-process profile's value, and the notes say so.
+The run's actions are told apart by the robot's idle time before each step
+(`split_execute`): `execute` holds the warm ones and `execute_cold` the ones
+after an idle gap, where the run had enough of each.
 
 A pipeline is then predicted from the profile of its own pattern (`pattern_of`).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Callable, Iterable, Optional
 
 from vlatime.errors import VlatimeError
 from vlatime.profile.distributions import Empirical
-from vlatime.profile.schema import Profile, load_profile
+from vlatime.profile.schema import COLD_IDLE_MS, Profile, load_profile
 from vlatime.runtime import logs
 from vlatime.runtime.convert import to_run
 from vlatime.validate.realrun import real_run
@@ -42,6 +46,9 @@ SERVED_STAGES = (
     "reply_transport",
     "execute",
 )
+#: The fewest actions of each kind (warm, cold) a served profile splits `execute` on:
+#: with fewer, one `execute` holds every action, as before the split existed.
+MIN_SPLIT_SAMPLES = 5
 
 
 def patterns(names: Iterable[str]) -> list[str]:
@@ -55,10 +62,16 @@ def patterns(names: Iterable[str]) -> list[str]:
 def from_runs(base: Profile, pattern: str, run_logs: list[Path]) -> Profile:
     """`base` with every stage the runs in `run_logs` measured replaced by their samples."""
     samples: dict[str, list[float]] = {}
+    idle: list[float] = []
     for log in run_logs:
-        for name, xs in to_run(logs.read(log)).durations.items():
+        run = to_run(logs.read(log))
+        for name, xs in run.durations.items():
             if name in SERVED_STAGES:
                 samples.setdefault(name, []).extend(max(0.0, x) for x in xs)
+        idle.extend(run.idle_before if "execute" in run.durations else [])
+    split = split_execute(samples.get("execute", []), idle)
+    if split is not None:
+        samples["execute"], samples["execute_cold"] = split
     if "observe" not in samples:
         raise VlatimeError(f"the {pattern} pattern's run measured no observe: no served profile")
     st = base.stages
@@ -79,12 +92,26 @@ def from_runs(base: Profile, pattern: str, run_logs: list[Path]) -> Profile:
     return base.model_copy(
         update={
             "name": f"{base.name} (served, {pattern})",
-            "stages": st.model_copy(update=update),
+            # a base's cold steps go with its execute: the runs' execute is every action where unsplit
+            "stages": st.model_copy(update={"execute_cold": None, **update} if "execute" in update else update),
             "raw_samples": samples,
             "warmup_samples": {},
             "source": base.source.model_copy(update={"notes": f"{note} {base.source.notes}"}),
         }
     )
+
+
+def split_execute(execute: list[float], idle: list[float]) -> Optional[tuple[list[float], list[float]]]:
+    """The actions' execute times as (warm, cold): cold where the robot idled `COLD_IDLE_MS`
+    or more before the step (`LiveRun.idle_before`, the first step of a run is cold). None
+    where either has fewer than `MIN_SPLIT_SAMPLES` or an idle time is unknown."""
+    if len(idle) != len(execute) or any(math.isnan(g) for g in idle):
+        return None
+    warm = [x for x, g in zip(execute, idle) if g < COLD_IDLE_MS]
+    cold = [x for x, g in zip(execute, idle) if g >= COLD_IDLE_MS]
+    if min(len(warm), len(cold)) < MIN_SPLIT_SAMPLES:
+        return None
+    return warm, cold
 
 
 def measure(
