@@ -39,3 +39,17 @@ def test_at_run_speed_scales_each_drifted_stage_and_keeps_the_rest():
 def test_drift_skips_stages_the_run_or_the_profile_lacks():
     stages = _stages(observe=100.0).model_copy(update={"guided_step": None})
     assert stage_drift({"guided_step": [30.0], "observe": []}, stages) == {}
+
+
+def test_execute_drift_is_set_against_the_runs_own_mix_of_cold_and_warm_steps(make_profile):
+    from vlatime.profile.distributions import Constant
+    from vlatime.validate.fidelity import at_run_speed, stage_drift
+
+    prof = make_profile(observe=10.0, step=1.0, execute=10.0, execute_cold=Constant(value_ms=20.0))
+    run = {"execute": [20.0, 10.0, 10.0, 10.0]}
+    assert stage_drift(run, prof.stages, [float("inf"), 0.0, 0.0, 0.0])["execute"] == pytest.approx(0.0)
+    assert stage_drift(run, prof.stages)["execute"] == pytest.approx(0.25)  # no gaps: the warm mean alone
+    slow = stage_drift({"execute": [40.0, 20.0, 20.0, 20.0]}, prof.stages, [float("inf"), 0.0, 0.0, 0.0])
+    assert slow["execute"] == pytest.approx(1.0)
+    fast = at_run_speed(prof, slow).stages
+    assert fast.execute.mean() == pytest.approx(20.0) and fast.execute_cold.mean() == pytest.approx(40.0)

@@ -13,6 +13,7 @@ those who want one.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence, Union
 
@@ -168,6 +169,18 @@ def _check_work(sizes: Sequence[int], batchings: int, seeds: int, actions: int) 
         )
 
 
+def _check_plans(groups, sizes, prof, hz, execute, spacing, params, seed, link, policies, batch_cost, deterministic):
+    """Every robot's parameters and rate for every size, its link, and every batch the largest
+    fleet can form, before anything runs."""
+    for n in sizes:
+        plan_fleet(groups, n, prof, hz, execute, spacing, params, seed)
+    largest = plan_fleet(groups, max(sizes), prof, hz, execute, spacing, params, seed)
+    robot_links(largest, link, prof)  # smaller fleets are its first robots
+    run_prof = prof.deterministic() if deterministic else prof
+    for b in policies:
+        BatchCost(run_prof, batch_cost).check(pass_kinds(largest, run_prof), b.largest(max(sizes)))
+
+
 def fleet(
     pipeline: str = "afm+aeo",
     robots: Union[int, str, Sequence[int]] = "1..16",
@@ -219,33 +232,14 @@ def fleet(
     if hz is None:
         hz = 1000.0 / prof.control_period_ms if prof.control_period_ms else DEFAULT_HZ
     mix = mix_label(groups)
-    for n in sizes:  # every robot's parameters and rate, for every size, before anything runs
-        plan_fleet(groups, n, prof, hz, execute, spacing, params, seed_list[0])
-    largest = plan_fleet(groups, max(sizes), prof, hz, execute, spacing, params, seed_list[0])
-    robot_links(largest, link, prof)  # every robot's link: smaller fleets are its first robots
-    run_prof = prof.deterministic() if deterministic else prof
-    for b in policies:  # and every batch the largest fleet can form
-        BatchCost(run_prof, batch_cost).check(pass_kinds(largest, run_prof), b.largest(max(sizes)))
+    _check_plans(
+        groups, sizes, prof, hz, execute, spacing, params, seed_list[0], link, policies, batch_cost, deterministic
+    )
     runs = []
-    for b in policies:
-        for n in sizes:
-            for seed in seed_list:
-                plans = plan_fleet(groups, n, prof, hz, execute, spacing, params, seed)
-                runs.append(
-                    simulate_fleet(
-                        plans,
-                        prof,
-                        b,
-                        actions,
-                        seed,
-                        deterministic,
-                        batch_cost,
-                        spacing,
-                        mix,
-                        network=link,
-                        robot_cores=robot_cores,
-                    )
-                )
+    for b, n, seed in itertools.product(policies, sizes, seed_list):
+        plans = plan_fleet(groups, n, prof, hz, execute, spacing, params, seed)
+        args = (plans, prof, b, actions, seed, deterministic, batch_cost, spacing, mix)
+        runs.append(simulate_fleet(*args, network=link, robot_cores=robot_cores))
     settings = {
         "control_hz": hz,
         "execute": execute,

@@ -25,7 +25,7 @@ because the machine changed speed says so instead of blaming the rules.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -75,24 +75,43 @@ def error(value: float, measured: float) -> float:
     return (value - measured) / abs(measured)
 
 
-def stage_drift(durations: dict[str, list[float]], stages) -> dict[str, float]:
+def stage_drift(
+    durations: dict[str, list[float]], stages, idle_before: Optional[Sequence[float]] = None
+) -> dict[str, float]:
     """Each stage's mean duration in a real run over its mean in the profile,
     less one (+0.5: the run's stage took 1.5x the profile's), for the stages
     the run measured. A streamed forward counts what the server spends
-    per action, the frame's send included, as the replay does."""
+    per action, the frame's send included, as the replay does. Where the profile
+    holds cold steps apart (`execute_cold`) and `idle_before` gives each action's
+    idle time before its step, execute is set against the profile's mean for the
+    run's own mix of cold and warm steps."""
     out = {}
     for name in DRIFT_STAGES:
         xs, dist = durations.get(name), getattr(stages, name, None)
         if xs and dist is not None and dist.mean() > 0:
-            out[name] = float(np.mean(xs)) / dist.mean() - 1.0
+            out[name] = float(np.mean(xs)) / _expected(name, xs, stages, idle_before) - 1.0
     return out
+
+
+def _expected(name: str, xs, stages, idle_before) -> float:
+    from vlatime.profile.schema import COLD_IDLE_MS
+
+    warm = getattr(stages, name).mean()
+    cold = getattr(stages, "execute_cold", None)
+    if name != "execute" or cold is None or idle_before is None or len(idle_before) != len(xs):
+        return warm
+    n_cold = sum(1 for g in idle_before if g >= COLD_IDLE_MS)
+    return (n_cold * cold.mean() + (len(xs) - n_cold) * warm) / len(xs)
 
 
 def at_run_speed(profile, drift: dict[str, float]):
     """`profile` with each stage in `drift` scaled by 1 + its drift: the
-    profile's distribution shapes at the run's mean stage times."""
+    profile's distribution shapes at the run's mean stage times (cold steps
+    with the warm ones: execute's drift is set against the run's mix of both)."""
     st = profile.stages
     upd = {k: getattr(st, k).scaled(1.0 + d) for k, d in drift.items() if getattr(st, k, None) is not None}
+    if "execute" in drift and st.execute_cold is not None:
+        upd["execute_cold"] = st.execute_cold.scaled(1.0 + drift["execute"])
     return profile.model_copy(update={"stages": st.model_copy(update=upd), "name": f"{profile.name} (at run speed)"})
 
 
