@@ -143,8 +143,11 @@ def test_too_few_of_either_kind_keeps_one_execute(tmp_path):
 def test_the_replay_keeps_every_action_in_order(tmp_path):
     from vlatime.runtime.convert import replay_profile
 
+    from vlatime.profile.distributions import Constant
+
     run = to_run(logs.read(_cold_log(tmp_path, MIN_SPLIT_SAMPLES)))
-    st = replay_profile(run, constant_profile(58, 18, 27)).stages
+    # a served profile with cold steps of its own: the replay still steps the run's actions in order
+    st = replay_profile(run, constant_profile(58, 18, 27, execute_cold=Constant(value_ms=40.0))).stages
     assert st.execute_cold is None
     assert st.execute.samples_ms == pytest.approx([3.0, 2.5] * MIN_SPLIT_SAMPLES)
 

@@ -345,6 +345,8 @@ def replay_profile(run: LiveRun, profile: Profile) -> Profile:
     upd = {name: Replay(samples_ms=[max(0.0, x) for x in xs]) for name, xs in run.durations.items()}
     if "expert_step" not in upd and "expert_step_chunk" in upd:
         upd["expert_step"] = st.expert_step
+    if "execute" in upd:
+        upd["execute_cold"] = None  # the run's steps, cold and warm, in their own order
     stages = st.model_copy(update=upd)
     return profile.model_copy(
         update={"stages": stages, "name": f"{profile.name} (replay)", "raw_samples": {}, "warmup_samples": {}}
