@@ -141,9 +141,8 @@ def test_too_few_of_either_kind_keeps_one_execute(tmp_path):
 
 
 def test_the_replay_keeps_every_action_in_order(tmp_path):
-    from vlatime.runtime.convert import replay_profile
-
     from vlatime.profile.distributions import Constant
+    from vlatime.runtime.convert import replay_profile
 
     run = to_run(logs.read(_cold_log(tmp_path, MIN_SPLIT_SAMPLES)))
     # a served profile with cold steps of its own: the replay still steps the run's actions in order
