@@ -87,7 +87,7 @@ def test_the_report_folder(validated):
 def test_each_run_sets_its_model_stages_against_the_profile(validated):
     import numpy as np
 
-    from vlatime.profile.schema import load_profile
+    from vlatime.profile.schema import COLD_IDLE_MS, load_profile
     from vlatime.simulate.pipelines import pattern_of
 
     for c in validated.checks:
@@ -98,7 +98,12 @@ def test_each_run_sets_its_model_stages_against_the_profile(validated):
         run = to_run(logs.read(Path(c.log)))
         assert "observe" in c.drift and set(c.drift) <= set(run.durations)
         for name, d in c.drift.items():
-            assert d == pytest.approx(np.mean(run.durations[name]) / getattr(stages, name).mean() - 1.0)
+            want = getattr(stages, name).mean()
+            if name == "execute" and stages.execute_cold is not None:
+                # against the run's own mix: a step after the robot idled is set against the cold mean
+                cold = [g >= COLD_IDLE_MS for g in run.idle_before]
+                want = np.mean([stages.execute_cold.mean() if k else stages.execute.mean() for k in cold])
+            assert d == pytest.approx(np.mean(run.durations[name]) / want - 1.0)
         assert c.drifted == any(
             abs(d) > 0.10
             for k, d in c.drift.items()
