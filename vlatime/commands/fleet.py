@@ -7,8 +7,6 @@ row per robot per run to Parquet.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import os
@@ -16,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Optional, Sequence
 
 from vlatime.atomic import check_writable, write_bytes
+from vlatime.commands.rows import clean, csv_text
 from vlatime.errors import VlatimeError
 from vlatime.fleet.study import DEFAULT_ACTIONS, FleetStudy, fleet
 from vlatime.report.number_format import number
@@ -115,30 +114,20 @@ def describe(study: FleetStudy) -> dict:
     }
 
 
-def _clean(v: Any) -> Any:
-    return None if isinstance(v, float) and not math.isfinite(v) else v
-
-
 def render(study: FleetStudy, fmt: str) -> str:
     """The study as a table, JSON or CSV (see the module docstring)."""
     if fmt == "json":
         runs = [
             {
-                **{k: _clean(v) for k, v in r.row().items()},
-                "robots_detail": [{k: _clean(v) for k, v in m.row().items()} for m in r.robots],
+                **{k: clean(v) for k, v in r.row().items()},
+                "robots_detail": [{k: clean(v) for k, v in m.row().items()} for m in r.robots],
             }
             for r in study.runs
         ]
         obj = {"fleet": describe(study), "capacity": study.capacity(), "runs": runs, "notes": study.notes()}
         return json.dumps(obj, indent=2) + "\n"
     if fmt == "csv":
-        rows = study.rows()
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: f"{v:.10g}" if isinstance(v, float) else v for k, v in r.items()})
-        return buf.getvalue()
+        return csv_text(study.rows())
     return table(study) + capacity_lines(study)
 
 

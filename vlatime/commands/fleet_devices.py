@@ -4,11 +4,10 @@ with a `device` column."""
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 
+from vlatime.commands.rows import clean, csv_text
 from vlatime.errors import VlatimeError
 
 
@@ -50,18 +49,10 @@ def capacity_table(caps, targets) -> str:
 def render_capacity(caps, targets, fmt: str) -> str:
     rows = [r for c in caps for r in c.rows()]
     if fmt == "json":
-        clean = [
-            {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()} for r in rows
-        ]
-        return json.dumps({"targets": [str(t) for t in targets], "capacity": clean}, indent=2) + "\n"
+        clean_rows = [{k: clean(v) for k, v in r.items()} for r in rows]
+        return json.dumps({"targets": [str(t) for t in targets], "capacity": clean_rows}, indent=2) + "\n"
     if fmt == "csv":
-        buf = io.StringIO()
-        fields = list(dict.fromkeys(k for r in rows for k in r))
-        w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: f"{v:.10g}" if isinstance(v, float) else v for k, v in r.items()})
-        return buf.getvalue()
+        return csv_text(rows)
     return capacity_table(caps, targets)
 
 

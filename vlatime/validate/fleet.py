@@ -62,14 +62,10 @@ class FleetValidation:
 
 def curve_sizes(robots: Sequence[int]) -> list[int]:
     """The batch sizes a profile is measured at for fleets of `robots`: the powers of two below
-    the largest fleet, and the largest itself."""
-    top = max(robots)
-    sizes = {1, top}
-    b = 2
-    while b < top:
-        sizes.add(b)
-        b *= 2
-    return sorted(sizes)
+    the largest fleet, and the largest itself (`vlatime.fleet.devices.curve_sizes`)."""
+    from vlatime.fleet.devices import curve_sizes as up_to
+
+    return up_to(max(robots))
 
 
 def check_options(robots, batchings, network):

@@ -96,8 +96,7 @@ class FleetCheck:
             per_seed = np.mean([[read(p) for p in c.predicted] for c in self.checks], axis=0)
             row = _values(name, m, r, per_seed)
             if all(c.at_robot_speed for c in self.checks):
-                rt = float(np.mean([[read(p) for p in c.at_robot_speed] for c in self.checks]))
-                row.update(at_robot_speed=rt, at_robot_speed_error=error(rt, m))
+                _at_robot_speed(row, [read(p) for c in self.checks for p in c.at_robot_speed], m)
             out.append(dict(robot=None, **row))
         return out
 
@@ -124,9 +123,14 @@ def _row(name: str, c: RobotCheck) -> dict:
     read = _READ[name]
     row = _values(name, read(c.measured), read(c.replay), np.array([read(p) for p in c.predicted]))
     if c.at_robot_speed:
-        rt = float(np.mean([read(p) for p in c.at_robot_speed]))
-        row.update(at_robot_speed=rt, at_robot_speed_error=error(rt, read(c.measured)))
+        _at_robot_speed(row, [read(p) for p in c.at_robot_speed], read(c.measured))
     return row
+
+
+def _at_robot_speed(row: dict, values: list[float], measured: float) -> None:
+    """Add the mean of `values` (the retimed prediction's) and its error against `measured` to `row`."""
+    rt = float(np.mean(values))
+    row.update(at_robot_speed=rt, at_robot_speed_error=error(rt, measured))
 
 
 def served_curves(predict_from: Profile, base: Profile) -> Profile:
