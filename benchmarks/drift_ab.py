@@ -54,6 +54,7 @@ def main() -> None:
     ap.add_argument("--actions", type=int, default=200)
     ap.add_argument("--pipelines", default="sync,afm")
     ap.add_argument("--execute", default="measured")
+    ap.add_argument("--tag", default="", help="appended to the results file's name")
     ap.add_argument("--profile", default=None, help="the base (in-process) profile; default: measure one first")
     a = ap.parse_args()
     from vlatime.commands.validate import validate
@@ -77,9 +78,8 @@ def main() -> None:
         )
         base = base or str(work / "r0" / "profile.json")
         for c in v.checks:
-            served = load_profile(
-                work / f"r{r}" / f"profile-served-{'stream' if 'afm' in c.pipeline else 'chunk'}.json"
-            )
+            pattern = c.predicted_from.rsplit(", ", 1)[-1].rstrip(")")  # "... (served, stream)"
+            served = load_profile(work / f"r{r}" / f"profile-served-{pattern}.json")
             rows.append({"repeat": r, **_row(c, served.stages)})
             print(
                 {
@@ -116,7 +116,7 @@ def main() -> None:
         "runs": rows,
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
-    name = f"drift_ab-{a.model}-{a.preset}" + ("" if a.execute == "measured" else f"-{a.execute}")
+    name = f"drift_ab-{a.model}-{a.preset}" + ("" if a.execute == "measured" else f"-{a.execute}") + a.tag
     (RESULTS / f"{name}.json").write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(summary, indent=1))
 
