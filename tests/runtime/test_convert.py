@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from conftest import constant_profile
+from vlatime.profile.distributions import Constant
 from vlatime.runtime import logs
 from vlatime.runtime.convert import replay_profile, saliency_trace, to_run
 from vlatime.timeline.events import EXECUTE, GENERATE, OBSERVE, PREDICTOR, TRANSPORT
@@ -195,3 +196,56 @@ def test_a_gzipped_log_reads_as_the_plain_one(tmp_path):
     log.close()
     (tmp_path / "run.jsonl.gz").write_bytes(gzip.compress((tmp_path / "run.jsonl").read_bytes()))
     assert list(logs.read(tmp_path / "run.jsonl.gz")) == list(logs.read(tmp_path / "run.jsonl"))
+
+
+def _sent_until(records, ends: dict[int, float]):
+    """`records` with each observation's send span ending at `ends[obs]` (ms)."""
+    for r in records:
+        if r.get("stage") == "send" and r["obs"] in ends:
+            r = {**r, "t1_ns": _t(ends[r["obs"]])}
+        yield r
+
+
+def test_a_log_that_stamped_each_send_once_measures_no_send():
+    assert "send" not in to_run(_records()).durations
+
+
+def test_a_send_runs_from_the_capture_to_the_request_written():
+    # obs 0 captured at 0, sent at 0.1 and written by 0.9; obs 1 captured at 11.8, written by 12.6
+    capture = {"kind": "span", "proc": "client", "stage": "capture", "t0_ns": _t(11.8), "t1_ns": _t(11.9), "obs": 1}
+    run = to_run(_sent_until([*_records(), capture], {0: 0.9, 1: 12.6}))
+    assert run.durations["send"] == pytest.approx([0.9, 0.8])
+    assert run.durations["transport"] == to_run(_records()).durations["transport"]
+
+
+def test_a_resend_and_an_uncaptured_request_cost_the_robot_no_send():
+    records = list(_sent_until(_records(), {0: 0.9}))
+    resend = {**next(r for r in records if r.get("stage") == "send"), "t0_ns": _t(3), "t1_ns": _t(3.5)}
+    ask = {**resend, "obs": -1, "job": "get_actions"}
+    assert to_run([*records, resend, ask]).durations["send"] == pytest.approx([0.9])
+
+
+def test_the_replay_leaves_sends_to_the_runs_own_actions():
+    # the run's action spans hold the sends made in them: the replay must not pay them twice
+    run = to_run(_sent_until(_records(), {0: 0.9}))
+    prof = constant_profile(58, 18, 27, send=Constant(value_ms=0.5))
+    assert replay_profile(run, prof).stages.send is None
+
+
+def test_a_run_counts_the_sends_its_actions_held():
+    # obs 0's send (0.1) came before any action; a capture and send of obs 5 inside action 1's span (10-12)
+    extra = [
+        {"kind": "span", "proc": "client", "stage": "capture", "t0_ns": _t(10.1), "t1_ns": _t(10.2), "obs": 5},
+        {
+            "kind": "span",
+            "proc": "client",
+            "stage": "send",
+            "t0_ns": _t(10.2),
+            "t1_ns": _t(10.8),
+            "obs": 5,
+            "job": "stream",
+        },
+    ]
+    run = to_run(_sent_until([*_records(), *extra], {0: 0.9}))
+    assert run.durations["send"] == pytest.approx([0.9, 0.7]) and run.sends_in_actions == 1
+    assert to_run(_records()).sends_in_actions == 0

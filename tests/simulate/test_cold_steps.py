@@ -41,13 +41,13 @@ def _executes(log) -> np.ndarray:
 def test_every_stream_but_execute_colds_is_the_one_it_was():
     # the layout before execute_cold: the same stages, reply_transport last
     old_tail = [
-        s for s in STAGES if s not in streams._STREAM_ORDER and s not in ("reply_transport", "execute_cold")
+        s for s in STAGES if s not in streams._STREAM_ORDER and s not in ("reply_transport", "execute_cold", "send")
     ] + [*streams.EXTRA_STREAMS, "reply_transport"]
     old = np.random.SeedSequence(7).spawn(len(streams._STREAM_ORDER) + 1 + len(old_tail))
     before = dict(zip(streams._STREAM_ORDER, old)) | dict(zip(old_tail, old[len(streams._STREAM_ORDER) + 1 :]))
     decisions, now = streams.stream_seeds(7)
     assert decisions.spawn_key == old[len(streams._STREAM_ORDER)].spawn_key
-    assert set(now) == set(before) | {"execute_cold"}
+    assert set(now) == set(before) | {"execute_cold", "send"}
     for name, seq in before.items():
         assert now[name].spawn_key == seq.spawn_key, name
 

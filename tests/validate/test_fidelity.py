@@ -53,3 +53,15 @@ def test_execute_drift_is_set_against_the_runs_own_mix_of_cold_and_warm_steps(ma
     assert slow["execute"] == pytest.approx(1.0)
     fast = at_run_speed(prof, slow).stages
     assert fast.execute.mean() == pytest.approx(20.0) and fast.execute_cold.mean() == pytest.approx(40.0)
+
+
+def test_execute_drift_counts_the_sends_the_runs_actions_held(make_profile):
+    from vlatime.profile.distributions import Constant
+    from vlatime.validate.fidelity import at_run_speed, stage_drift
+
+    prof = make_profile(observe=10.0, step=1.0, execute=10.0, send=Constant(value_ms=2.0))
+    run = {"execute": [12.0, 10.0, 12.0, 10.0], "send": [2.0, 2.0, 2.0]}  # two sends inside actions, one in a halt
+    d = stage_drift(run, prof.stages, sends_in_actions=2)
+    assert d["execute"] == pytest.approx(0.0) and d["send"] == pytest.approx(0.0)
+    assert stage_drift(run, prof.stages)["execute"] == pytest.approx(0.1)  # taken for steps alone
+    assert at_run_speed(prof, d).stages.send.mean() == pytest.approx(2.0)

@@ -22,12 +22,13 @@ def _span(proc, stage, a, b, obs=0, **extra):
     return {"kind": "span", "proc": proc, "stage": stage, "t0_ns": _t(a), "t1_ns": _t(b), "obs": obs, **extra}
 
 
-def _cycle(obs: int, at: float) -> list[dict]:
-    """One sync cycle from `at`: capture, send, the server's pieces, the reply, two actions."""
+def _cycle(obs: int, at: float, written: float = 0.2) -> list[dict]:
+    """One sync cycle from `at`: capture, send (written `written` ms after the capture), the
+    server's pieces, the reply, two actions."""
     s = at
     out = [
         _span("client", "capture", s, s + 0.1, obs),
-        _span("client", "send", s + 0.2, s + 0.2, obs, job="chunk"),
+        _span("client", "send", s + 0.2, s + max(0.2, written), obs, job="chunk"),
         _span("server", "recv", s + 0.5, s + 0.8, obs),
         _span("server", "lane_wait", s + 0.9, s + 1.0, obs),
         _span("server", "vision", s + 1.0, s + 3.0, obs),
@@ -47,13 +48,13 @@ def _cycle(obs: int, at: float) -> list[dict]:
     return out
 
 
-def _log(tmp_path, cycles=3):
+def _log(tmp_path, cycles=3, written=0.2):
     records = [
         {"kind": "header", "role": "client", "t0_ns": T0, "execution": {"mode": "measured"}},
         {"kind": "start", "t0_ns": T0},
     ]
     for k in range(cycles):
-        records += _cycle(k, 16.0 * k)
+        records += _cycle(k, 16.0 * k, written)
     log = logs.LogFile(tmp_path / "client.jsonl")
     for r in records:
         log.write(r)
@@ -164,3 +165,12 @@ def test_split_execute_by_the_idle_threshold(idle, split, monkeypatch):
 
     monkeypatch.setattr(served, "MIN_SPLIT_SAMPLES", 2)
     assert served.split_execute([1.0, 2.0, 3.0, 4.0], idle) == split
+
+
+def test_a_served_profile_measures_the_robots_send(tmp_path):
+    (tmp_path / "new").mkdir()
+    (tmp_path / "old").mkdir()
+    p = from_runs(constant_profile(58, 18, 27), "chunk", [_log(tmp_path / "new", written=0.7)])
+    assert p.stages.send.samples_ms == pytest.approx([0.7] * 3)
+    # a log from before the send's end was stamped has none, and the profile none either
+    assert from_runs(constant_profile(58, 18, 27), "chunk", [_log(tmp_path / "old")]).stages.send is None

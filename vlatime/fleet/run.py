@@ -16,6 +16,7 @@ from vlatime.fleet.schedulers import Batching
 from vlatime.fleet.spec import Group, RobotPlan, deal, group_params, offsets
 from vlatime.fleet.world import FleetWorld
 from vlatime.profile.schema import Profile
+from vlatime.simulate.closed_form import robot_stages_note
 from vlatime.simulate.network import NetworkLike, NetworkRun, for_run, load_network, network_note
 from vlatime.simulate.pipelines import PIPELINES
 from vlatime.simulate.run import MAX_ACTIONS, resolve_execution, resolve_params
@@ -145,8 +146,8 @@ def simulate_fleet(
         out.notes.append(network_note(links[0].link))
     elif deterministic and world.host is not None:
         out.notes.append("no closed form: the robots share cores")
-    elif deterministic and run_prof.stages.execute_cold is not None:
-        out.notes.append("no closed form: the profile's cold steps (execute_cold) cost apart")
+    elif deterministic and robot_stages_note(run_prof.stages):
+        out.notes.append(robot_stages_note(run_prof.stages))
     elif deterministic:
         cf, why = fleet_closed_form(plans, run_prof.stages, batching.policy, stagger, run_prof.accelerator_concurrent)
         out.closed_form = cf

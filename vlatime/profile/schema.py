@@ -42,8 +42,12 @@ STAGES = (
     "observe_vision",
     "reply_transport",
     "execute_cold",
+    "send",
 )
 """Latency stages a profile can hold (`denoise_steps` is a count, kept beside them)."""
+
+ROBOT_STAGES = ("execute_cold", "send")
+"""The robot's stages beyond `execute` (see `Stages.robot_stages`)."""
 
 COLD_IDLE_MS = 1.0
 """A step is cold when the robot's core idled at least this long (ms) before it
@@ -122,6 +126,11 @@ class Stages(_Strict):
       streamed action, a notice); without it replies take `transport`. A request
       carries camera frames and a reply a few actions, and the serving stack
       spends apart on each (a served profile measures both, `vlatime.validate.served`).
+    - send: the robot's own time to capture one observation and send its request
+      (building the payload, encoding it, writing it to the socket): the control
+      thread that steps the robot does it, so it delays the robot's next step
+      (a request's `transport` runs from the capture as well, and includes it).
+      Without it a request costs the robot nothing.
     - guided_step: one RTC guided denoising step (forward + vector-Jacobian product).
     - observe_vision: the vision share of observe (preprocessing and the vision
       encoder over every image, before the language model). An early observation
@@ -139,6 +148,7 @@ class Stages(_Strict):
     observe_vision: Optional[Distribution] = None
     reply_transport: Optional[Distribution] = None
     execute_cold: Optional[Distribution] = None
+    send: Optional[Distribution] = None
     batch: dict[Literal[BATCH_STAGES], dict[BatchSize, Distribution]] = Field(
         default_factory=dict,
         description="per model stage, its latency for a batch of B passes at each measured B "
@@ -148,6 +158,12 @@ class Stages(_Strict):
     def reply(self) -> Distribution:
         """A reply's transport: `reply_transport`, else `transport`."""
         return self.reply_transport if self.reply_transport is not None else self.transport
+
+    def robot_stages(self) -> list[str]:
+        """The robot's own stages beyond one `execute` that this profile holds
+        (`execute_cold`, `send`): the closed forms and the vector engine know
+        a robot that only executes."""
+        return [k for k in ROBOT_STAGES if getattr(self, k) is not None]
 
     def chunk_step(self) -> Distribution:
         return self.expert_step_chunk if self.expert_step_chunk is not None else self.expert_step

@@ -20,6 +20,7 @@ import numpy as np
 
 from vlatime.profile.distributions import Replay
 from vlatime.profile.schema import Profile
+from vlatime.runtime.sends import send_costs, sends_in_actions
 from vlatime.timeline.events import EXECUTE, GENERATE, OBSERVE, PREDICTOR, TRANSPORT, EventLog
 from vlatime.timeline.metrics import Metrics, accelerator_busy, compute
 
@@ -44,6 +45,9 @@ class LiveRun:
     """How long the robot idled before each action of `durations["execute"]`, in its order (ms):
     from the previous action's span end to its own span start; inf for the first, nan for one
     with no span. `vlatime.validate.served` tells cold steps from warm ones by it."""
+    sends_in_actions: int = 0
+    """How many of `durations["send"]` the robot made inside an action's span (between its
+    start and its step): those actions' execute times hold them."""
 
     @property
     def actions(self) -> int:
@@ -116,6 +120,7 @@ def to_run(records: Iterable[dict]) -> LiveRun:
     mode = (header.get("execution") or {}).get("mode")
     run.durations = _durations(other, vision, steps, jobs, gated, ms, execs, mode)
     run.idle_before = _idle_before(execs, sorted(steps), ms)
+    run.sends_in_actions = sends_in_actions(other, execs) if "send" in run.durations else 0
     return run
 
 
@@ -197,6 +202,7 @@ def _durations(other, vision, steps, jobs, gated, ms, execs=(), mode=None) -> di
             up, leg = legs.duration(r, ms)
             out["transport" if up else "reply_transport"].append(leg)
     out["execute"] = [steps[i] for i in sorted(steps)]
+    out["send"] = send_costs(other, ms)
     return {k: v for k, v in out.items() if v}
 
 
@@ -346,7 +352,8 @@ def replay_profile(run: LiveRun, profile: Profile) -> Profile:
     if "expert_step" not in upd and "expert_step_chunk" in upd:
         upd["expert_step"] = st.expert_step
     if "execute" in upd:
-        upd["execute_cold"] = None  # the run's steps, cold and warm, in their own order
+        # The run's steps, cold and warm, in their own order, each span with the sends made in it.
+        upd["execute_cold"] = upd["send"] = None
     stages = st.model_copy(update=upd)
     return profile.model_copy(
         update={"stages": stages, "name": f"{profile.name} (replay)", "raw_samples": {}, "warmup_samples": {}}

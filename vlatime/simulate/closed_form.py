@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Optional
 
 
 @dataclass(frozen=True)
@@ -271,3 +272,10 @@ def rtc(latency: float, work: float, transport: float, execute: float, s: int, d
     P = s * execute + halt
     O_oe = max(0.0, min(work, d * execute - transport))
     return ClosedForm(P / s, halt, 0.0, O_oe, P, s, "fixed d")
+
+
+def robot_stages_note(stages) -> Optional[str]:
+    """Why a closed form does not apply to a profile whose robot does more than execute
+    (`Stages.robot_stages`), or None."""
+    extra = stages.robot_stages()
+    return f"no closed form: the profile's robot stages {', '.join(extra)} cost apart" if extra else None

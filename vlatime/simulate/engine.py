@@ -89,6 +89,10 @@ class Engine:
         self.robot = Robot(self.env, self.log, None, n_actions, execution, period_ms, draw=self.draw["execute"])
         # A profile that tells cold steps from warm ones (`execute` is then the warm ones').
         self.robot.cold_draw = self.draw.get("execute_cold")
+        # A profile whose requests cost the robot's control thread (`send`): a request sent at a
+        # step's start runs before that step, as the real client's does.
+        self._send = self.draw.get("send")
+        self.robot.settle = self._send is not None
         self.server = SimServer(self)
         self.observations = 0
 
@@ -115,8 +119,11 @@ class Engine:
         return saliency.load_trace(spec)
 
     def capture(self, obs: int) -> float:
-        """Capture observation `obs` now; returns the capture time. (Free in
-        simulation: the profile's observe stage includes capture.)"""
+        """Capture observation `obs` now, for a request; returns the capture time. It costs
+        the robot the profile's `send` where it has one (the capture and the send of the
+        request); the server's preprocessing is observe's."""
+        if self._send is not None:
+            self.robot.hold(self._send())
         return self.env.now
 
     # -- what the server uses ------------------------------------------------------------

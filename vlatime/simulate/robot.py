@@ -33,6 +33,7 @@ import simpy
 
 from vlatime.errors import VlatimeError
 from vlatime.profile.schema import COLD_IDLE_MS
+from vlatime.simulate.action import Action
 from vlatime.timeline.events import EXECUTE
 
 EXECUTION_MODES = ("measured", "period", "paced")
@@ -42,39 +43,6 @@ IDLE_TICKS_LIMIT = 100_000
 
 Work = Optional[Iterator]
 """Blocking work in the control loop: a generator to run, or None."""
-
-
-class Action:
-    """One action on its way to the robot.
-
-    `obs` is the observation it was conditioned on; `ready` the time it
-    becomes available to the robot (generation end plus transport);
-    `capture` the capture time of that observation (for a blended action, the
-    capture times of its sources weighted as the blend); `fresh` the capture
-    time of its newest source; `step` the robot timestep it was planned for,
-    where a pipeline tracks timesteps; `values` the action vector, where a
-    real model produced one (the runtime), else None.
-    """
-
-    __slots__ = ("obs", "ready", "capture", "fresh", "step", "cycle", "values")
-
-    def __init__(
-        self,
-        obs: int,
-        ready: float,
-        capture: float,
-        step: int = -1,
-        cycle: int = -1,
-        fresh: Optional[float] = None,
-        values=None,
-    ) -> None:
-        self.obs = obs
-        self.ready = ready
-        self.capture = capture
-        self.fresh = capture if fresh is None else fresh
-        self.step = step
-        self.cycle = obs if cycle < 0 else cycle
-        self.values = values
 
 
 class Robot:
@@ -126,8 +94,11 @@ class Robot:
         self.cold_idle_ms = COLD_IDLE_MS
         self.settle = False
         """Let what this instant woke (a request a hook just started) run before the
-        action's execution: a real env.step blocks the loop, a simulated one takes
-        no time, so only the runtime needs it."""
+        action's execution: a real env.step blocks the loop, so the runtime needs it,
+        and so does a simulated robot whose requests cost it time (`hold`)."""
+        self._free_at = 0.0  # when the control thread is done with the requests it sent (`hold`)
+        self._owed = 0.0  # request time taken during a step, spent after it
+        self._stepping = False
         self._watch: dict[int, simpy.Event] = {}
         self._calls: dict[int, Callable[[], None]] = {}
         self.capture = array("d")
@@ -207,6 +178,15 @@ class Robot:
         q = self.queue
         while len(q) > n:
             q.pop()
+
+    def hold(self, ms: float) -> None:
+        """The control thread spends `ms` on other work than stepping (a request's capture
+        and send: the profile's `send`). Asked during a step, it is spent once the step
+        ends (a real env.step blocks the thread); else from now. The next step waits for it."""
+        if self._stepping:
+            self._owed += ms
+        else:
+            self._free_at = max(self._free_at, self.env.now) + ms
 
     # -- the control loop ---------------------------------------------------------------
 
@@ -322,6 +302,13 @@ class Robot:
             if i == done_at:
                 self.done.succeed()
 
+    def _stepped(self) -> None:
+        """A step ended: what the thread was asked to send during it, it sends now."""
+        self._stepping = False
+        if self._owed:
+            self._free_at = max(self._free_at, self.env.now) + self._owed
+            self._owed = 0.0
+
     def _run_general(self):
         env, q = self.env, self.queue
         timeout = env.timeout
@@ -365,9 +352,13 @@ class Robot:
                 fresh(a.fresh)
             if self.settle:
                 yield timeout(0)
+            if self._free_at > env.now:
+                yield timeout(self._free_at - env.now)  # the requests it just sent
+            idle_from = max(idle_from, self._free_at)  # sending is no idle time
             e = self.execute(a)
             if mode == "period":
                 e = P
+            self._stepping = True
             if self.host is not None and mode != "period":
                 yield from self.host.work(e, cold)  # a step shares the robots' cores: it may take longer than e
             else:
@@ -375,6 +366,7 @@ class Robot:
                     e = cold()
                 if skip is None or not skip(e):
                     yield timeout(e)
+            self._stepped()
             idle_from = env.now
             if mode == "measured":
                 # Finished when executed: blocking work after it is robot idle time.

@@ -18,7 +18,7 @@ from pydantic import ValidationError
 
 from vlatime.errors import VlatimeError, first_error
 from vlatime.profile.schema import Profile, load_profile
-from vlatime.simulate.closed_form import ClosedForm
+from vlatime.simulate.closed_form import ClosedForm, robot_stages_note
 from vlatime.simulate.comparison import rows_with_overrides
 from vlatime.simulate.network import NetworkLike, for_run, load_network, network_note
 from vlatime.simulate.pipelines import PIPELINES
@@ -215,8 +215,11 @@ def choose_engine(engine: str, pipeline: str, params, keep_log: bool, actions: A
         why = f"a lossy link ({network.id}, loss {network.loss:g}): the vector engine has no resends"
     if why is None and profile is not None and profile.stages.reply_transport is not None:
         why = "a profile with a reply_transport stage (a served one): the vector engine draws one transport"
-    if why is None and profile is not None and profile.stages.execute_cold is not None:
-        why = "a profile with an execute_cold stage (a served one): the vector engine draws one execute"
+    if why is None and profile is not None and profile.stages.robot_stages():
+        why = (
+            f"a profile with {' and '.join(profile.stages.robot_stages())} (a served one): "
+            "the vector engine's robot only executes"
+        )
     if engine == "vector" and why is not None:
         raise VlatimeError(f"the vector engine does not run this: {why}; use --engine simpy or auto")
     if engine == "vector" or (why is None and not keep_log):
@@ -289,10 +292,10 @@ def simulate(
     execution = resolve_execution(execute, prof, p)
     run_prof = prof.deterministic() if deterministic else prof
     net = for_run(link, p, prof, deterministic)
-    cold = prof.stages.execute_cold is not None  # the closed forms know one execute time
-    closed = cls.closed_form(run_prof.stages, p, execution) if net is None and not cold else None
+    apart = robot_stages_note(prof.stages)  # the closed forms know a robot that only executes
+    closed = cls.closed_form(run_prof.stages, p, execution) if net is None and apart is None else None
     notes = cls.notes(run_prof.stages, p) + ([] if net is None else [network_note(net.link)])
-    notes += ["no closed form: the profile's cold steps (execute_cold) cost apart"] if cold else []
+    notes += [apart] if apart else []
     out = None
     if used == "vector":
         from vlatime.simulate.vector import simulate_vector

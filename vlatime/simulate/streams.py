@@ -21,7 +21,7 @@ _STREAM_ORDER = ("observe", "expert_step", "expert_step_chunk", "execute", "pred
 #: Streams that are not stages, after every stage's: a network link's losses.
 EXTRA_STREAMS = ("network_loss",)
 #: Stages added after `EXTRA_STREAMS`, whose streams come after them, in this order.
-LATE_STAGES = ("reply_transport", "execute_cold")
+LATE_STAGES = ("reply_transport", "execute_cold", "send")
 
 
 def stream_seeds(

@@ -56,6 +56,7 @@ DRIFT_STAGES = (
     "execute",
     "transport",
     "reply_transport",
+    "send",
 )
 #: The model's stages, whose drift marks a run (`PipelineCheck.drifted`).
 MODEL_STAGES = ("observe", "expert_step", "expert_step_chunk", "guided_step")
@@ -76,7 +77,7 @@ def error(value: float, measured: float) -> float:
 
 
 def stage_drift(
-    durations: dict[str, list[float]], stages, idle_before: Optional[Sequence[float]] = None
+    durations: dict[str, list[float]], stages, idle_before: Optional[Sequence[float]] = None, sends_in_actions: int = 0
 ) -> dict[str, float]:
     """Each stage's mean duration in a real run over its mean in the profile,
     less one (+0.5: the run's stage took 1.5x the profile's), for the stages
@@ -84,12 +85,17 @@ def stage_drift(
     per action, the frame's send included, as the replay does. Where the profile
     holds cold steps apart (`execute_cold`) and `idle_before` gives each action's
     idle time before its step, execute is set against the profile's mean for the
-    run's own mix of cold and warm steps."""
+    run's own mix of cold and warm steps; where it has `send`, with the `sends_in_actions`
+    sends the run's actions held (an action's span holds a send made before its step)."""
     out = {}
     for name in DRIFT_STAGES:
         xs, dist = durations.get(name), getattr(stages, name, None)
         if xs and dist is not None and dist.mean() > 0:
-            out[name] = float(np.mean(xs)) / _expected(name, xs, stages, idle_before) - 1.0
+            expected = _expected(name, xs, stages, idle_before)
+            send = getattr(stages, "send", None)
+            if name == "execute" and send is not None:
+                expected += send.mean() * sends_in_actions / len(xs)
+            out[name] = float(np.mean(xs)) / expected - 1.0
     return out
 
 

@@ -202,7 +202,7 @@ def check_fleet(
     at = starts(runs)
     n = min(r.actions for r in runs)
     predicted = predict(pipeline, params, profile, batching, at, n, execute, network, seeds, robot_cores)
-    drifts = [stage_drift(r.durations, profile.stages, r.idle_before) for r in runs]
+    drifts = [stage_drift(r.durations, profile.stages, r.idle_before, r.sends_in_actions) for r in runs]
     robot_drift = {k: float(np.mean([d[k] for d in drifts])) for k in ROBOT_STAGES if all(k in d for d in drifts)}
     retimed = predict(pipeline, params, at_run_speed(profile, robot_drift), batching, at, n, execute, network, seeds)
     checks = []

@@ -140,7 +140,7 @@ def check_pipeline(
     replay.name = f"{label}, replay"
     predicted = [simulate(name, profile, n, s, params, keep_log=s == 0, execute=execute) for s in range(seeds)]
     predicted[0].name = f"{label}, predicted"
-    drift = stage_drift(run.durations, profile.stages, run.idle_before)
+    drift = stage_drift(run.durations, profile.stages, run.idle_before, run.sends_in_actions)
     timed = at_run_speed(profile, drift)
     retimed = [simulate(name, timed, n, s, params, execute=execute).metrics for s in range(seeds)]
     ex = [executions(r.log, r.capture, r.fresh) for r in (measured, replay, predicted[0])]

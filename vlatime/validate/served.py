@@ -45,6 +45,7 @@ SERVED_STAGES = (
     "transport",
     "reply_transport",
     "execute",
+    "send",
 )
 #: The fewest actions of each kind (warm, cold) a served profile splits `execute` on:
 #: with fewer, one `execute` holds every action, as before the split existed.

@@ -146,7 +146,8 @@ def _stages(rows: list[StageRow], src: Optional[Profile], target_spec, control_h
         else:
             upd[r.stage] = Constant(value_ms=r.prediction.ms)
     if src is not None:
-        upd.update(execute=src.stages.execute, execute_cold=src.stages.execute_cold, transport=src.stages.transport)
+        robot = {k: getattr(src.stages, k) for k in ("execute", "execute_cold", "send", "transport")}
+        upd.update(robot)  # the robot and its link are not the device's
     else:
         upd.update(execute=Constant(value_ms=1000.0 / control_hz), transport=Constant(value_ms=0.0))
     return Stages(denoise_steps=target_spec.denoise_steps, **upd)

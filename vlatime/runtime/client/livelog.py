@@ -81,10 +81,13 @@ class LiveLog:
             record["command"] = [round(float(x), 5) for x in command]
         self.write(record)
 
-    def sent(self, obs: int, payload: dict) -> None:
+    def sent(self, obs: int, payload: dict, done_ns: Optional[int] = None) -> None:
+        """A request sent: from its stamp to `done_ns`, when the control thread had written it
+        (the robot's `send` stage, with the capture before it)."""
         t = payload.get(protocol.SENT_NS, time.monotonic_ns())
         self._sent_ns[obs] = t
-        self.span("client", "send", t, t, obs=obs, job=payload.get(protocol.JOB), gated=protocol.GATE in payload)
+        t1 = t if done_ns is None else max(t, done_ns)
+        self.span("client", "send", t, t1, obs=obs, job=payload.get(protocol.JOB), gated=protocol.GATE in payload)
 
     def reply(self, obs: int, frame: dict, t_ns: int, delivered_ns: int | None = None) -> None:
         """A reply frame that arrived at `t_ns` and reached the control thread

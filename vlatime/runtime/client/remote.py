@@ -91,8 +91,9 @@ class LiveServer:
         p.payload[protocol.SENT_NS] = time.monotonic_ns()
         p.sent_at = self.env.now
         self._pending[p.obs] = p
-        self.world.log_send(p.obs, p.payload)
         self._links[p.link].send(p.payload)  # if down, the reconnect resends it
+        # Logged once written: encoding and writing it is the control thread's time (`send`).
+        self.world.log_send(p.obs, p.payload, time.monotonic_ns())
 
     def _resend(self, p: _Pending, why: str) -> None:
         p.tries += 1

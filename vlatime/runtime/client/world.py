@@ -139,8 +139,8 @@ class LiveWorld:
     def fault(self, what: str) -> None:
         self.log.write({"kind": "fault", "t_ns": time.monotonic_ns(), "what": what})
 
-    def log_send(self, obs: int, payload: dict) -> None:
-        self.log.sent(obs, payload)
+    def log_send(self, obs: int, payload: dict, done_ns: Optional[int] = None) -> None:
+        self.log.sent(obs, payload, done_ns)
 
     def log_reply(self, obs: int, frame: dict, t_ns: int, delivered_ns: int | None = None) -> None:
         self.log.reply(obs, frame, t_ns, delivered_ns)
