@@ -103,6 +103,9 @@ def test_each_run_sets_its_model_stages_against_the_profile(validated):
                 # against the run's own mix: a step after the robot idled is set against the cold mean
                 cold = [g >= COLD_IDLE_MS for g in run.idle_before]
                 want = np.mean([stages.execute_cold.mean() if k else stages.execute.mean() for k in cold])
+            if name == "execute" and stages.send is not None:
+                # and with the sends its actions' spans held
+                want += stages.send.mean() * run.sends_in_actions / len(run.durations["execute"])
             assert d == pytest.approx(np.mean(run.durations[name]) / want - 1.0)
         assert c.drifted == any(
             abs(d) > 0.10
