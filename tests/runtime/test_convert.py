@@ -195,3 +195,32 @@ def test_a_gzipped_log_reads_as_the_plain_one(tmp_path):
     log.close()
     (tmp_path / "run.jsonl.gz").write_bytes(gzip.compress((tmp_path / "run.jsonl").read_bytes()))
     assert list(logs.read(tmp_path / "run.jsonl.gz")) == list(logs.read(tmp_path / "run.jsonl"))
+
+
+def _span(proc: str, stage: str, a: float, b: float, obs: int, **extra) -> dict:
+    return {"kind": "span", "proc": proc, "stage": stage, "t0_ns": _t(a), "t1_ns": _t(b), "obs": obs, **extra}
+
+
+def _mailbox_records():
+    """Two get_actions by hand (measured): ask -1 is answered at 5, decoded at 6 while action 0's
+    env.step runs (4-9.4), delivered at 9.5; ask -2 is answered at 20, decoded at 20.5 and
+    delivered at 20.6 to an idle client."""
+    yield {"kind": "header", "role": "client", "t0_ns": T0, "execution": {"mode": "measured"}}
+    yield {"kind": "start", "t0_ns": T0}
+    for ask, sent, (answered, decoded, delivered) in ((-1, 0.0, (5, 6, 9.5)), (-2, 9.6, (20, 20.5, 20.6))):
+        yield _span("client", "send", sent, sent, ask, job="get_actions")
+        yield _span("client", "recv", decoded, delivered, ask)
+        yield _span("server", "recv", sent + 0.3, sent + 0.4, ask)
+        for stage, a in (("observe", 1), ("generate", 3)):
+            yield _span("server", stage, sent + a, sent + a + 1, ask)
+        yield _span("net", "transport", sent, sent + 0.3, ask)
+        yield _span("net", "transport", answered, delivered, ask)
+    yield {"kind": "step", "action": 0, "ms": 5.4}
+    yield _span("client", "execute", 4, 9.4, 0, cycle=0, action=0, capture_ns=_t(0), fresh_ns=_t(0))
+
+
+def test_a_mailbox_answer_that_came_during_a_step_leaves_the_wait_for_it_to_the_simulator():
+    """The simulator's mailbox client takes an answer that came during a step at the step's end
+    (`SimServer.get_actions`): that wait (6 -> 9.5) is no part of the reply's leg; an idle
+    client's leg runs to the delivery."""
+    assert to_run(_mailbox_records()).durations["reply_transport"] == pytest.approx([1.0, 0.6])

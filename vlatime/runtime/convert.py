@@ -151,7 +151,7 @@ def _durations(other, vision, steps, jobs, gated, ms, execs=(), mode=None) -> di
     - a reply's leg (`reply_transport`) runs from the end of the model work in it to the
       client having decoded the frame (`reply_leg`); what it waits after that
       for the control thread (an env.step in progress) the simulator's robot
-      queue waits by itself.
+      queue, or its mailbox client (`SimServer.get_actions`), waits by itself.
 
     The profile measured through the serving stack (`vlatime.validate.served`)
     reads its stages with this same function, so profile, simulator and replay
@@ -172,7 +172,7 @@ def _durations(other, vision, steps, jobs, gated, ms, execs=(), mode=None) -> di
     passed_vision = {obs: (s, e) for obs, s, e, declined in vision if not declined}
     by_start = sorted((r for r in other if r["proc"] in ("server", "net")), key=lambda r: r["t0_ns"])
     cadence = _cadence(by_start, ms)
-    legs = _Legs(other, by_start, jobs, execs, mode)
+    legs = _Legs(other, by_start, jobs, execs, mode, steps)
     for r in by_start:
         stage, obs = r["stage"], int(r.get("obs", -1))
         d = ms(r["t1_ns"]) - ms(r["t0_ns"])
@@ -205,8 +205,18 @@ class _Legs:
 
     _MODEL = ("vision", "observe", "predictor", "generate")
 
-    def __init__(self, other: list, by_start: list, jobs: dict[int, str], execs=(), mode=None) -> None:
+    def __init__(self, other: list, by_start: list, jobs: dict[int, str], execs=(), mode=None, steps=None) -> None:
         self.jobs = jobs
+        # When each env.step ran (ms from its action's start; a measured step is its span): the
+        # client's one thread takes no frame then.
+        steps = steps or {}
+        self._stepping = sorted(
+            (
+                int(r["t0_ns"]),
+                int(r["t1_ns"]) if mode == "measured" else int(r["t0_ns"] + steps.get(r["action"], 0) * 1e6),
+            )
+            for r in execs
+        )
         # The robot's actions, to tell whether it stood idle: its own wake-up after an action,
         # and before the next, are then the message's (the simulator's robot wakes at once).
         # On `period` the robot waits for its grid, which the simulator models, so not there.
@@ -265,14 +275,25 @@ class _Legs:
     def reply_leg(self, obs: int, sent: int, t1: int, spans: list, ms) -> float:
         """From the end of the model work the frame carries to the client having decoded it:
         a frame that arrives during an env.step then waits for the step's end, as the
-        simulator's robot queue has it wait, so that wait is no part of the leg."""
+        simulator's robot queue (and its mailbox client) has it wait, so that wait is no part
+        of the leg. (A mailbox's frame ends at its delivery otherwise: the robot's loop takes it.)"""
         start, end = sent, t1
+        decoded = self.decoded.get((obs, t1), t1)
         if self.jobs.get(obs) in LANE_JOBS:
             ends = [int(s["t1_ns"]) for s in spans if s["stage"] in self._MODEL and int(s["t1_ns"]) <= sent]
             if ends:
                 start = max(ends)
-            end = self._idle_until(self.decoded.get((obs, t1), t1), obs)
+            end = self._idle_until(decoded, obs)
+        elif self._in_step(decoded):
+            end = decoded  # a mailbox's answer waits for the step by itself (`SimServer.get_actions`)
         return ms(end) - ms(start)
+
+    def _in_step(self, t: int) -> bool:
+        """Whether an env.step was running at `t`."""
+        import bisect
+
+        i = bisect.bisect_right(self._stepping, (t, float("inf"))) - 1
+        return i >= 0 and self._stepping[i][1] > t
 
     def _idle_since(self, t: int) -> int:
         """When the robot, idle at `t`, last had something to act on: its last action's end,

@@ -33,6 +33,7 @@ import simpy
 
 from vlatime.errors import VlatimeError
 from vlatime.profile.schema import COLD_IDLE_MS
+from vlatime.simulate.action import Action
 from vlatime.timeline.events import EXECUTE
 
 EXECUTION_MODES = ("measured", "period", "paced")
@@ -42,39 +43,6 @@ IDLE_TICKS_LIMIT = 100_000
 
 Work = Optional[Iterator]
 """Blocking work in the control loop: a generator to run, or None."""
-
-
-class Action:
-    """One action on its way to the robot.
-
-    `obs` is the observation it was conditioned on; `ready` the time it
-    becomes available to the robot (generation end plus transport);
-    `capture` the capture time of that observation (for a blended action, the
-    capture times of its sources weighted as the blend); `fresh` the capture
-    time of its newest source; `step` the robot timestep it was planned for,
-    where a pipeline tracks timesteps; `values` the action vector, where a
-    real model produced one (the runtime), else None.
-    """
-
-    __slots__ = ("obs", "ready", "capture", "fresh", "step", "cycle", "values")
-
-    def __init__(
-        self,
-        obs: int,
-        ready: float,
-        capture: float,
-        step: int = -1,
-        cycle: int = -1,
-        fresh: Optional[float] = None,
-        values=None,
-    ) -> None:
-        self.obs = obs
-        self.ready = ready
-        self.capture = capture
-        self.fresh = capture if fresh is None else fresh
-        self.step = step
-        self.cycle = obs if cycle < 0 else cycle
-        self.values = values
 
 
 class Robot:
@@ -140,6 +108,8 @@ class Robot:
         self._idle = 0  # ticks in a row without an action
         self.done = env.event()
         self._wake: Optional[simpy.Event] = None
+        self._stepping: Optional[bool] = None  # an action's execution under way (`_run_general` keeps it)
+        self._stepped: Optional[simpy.Event] = None
 
     # -- what pipelines read and call ---------------------------------------------------
 
@@ -186,6 +156,18 @@ class Robot:
             fn()
         else:
             self._calls[index] = fn
+
+    def when_stepped(self) -> Optional[simpy.Event]:
+        """None unless an action is being executed; else an event that fires as its execution
+        ends, before the control loop's work after it (`after_step`). The live client's one
+        thread runs an env.step to its end before it takes a frame that came meanwhile."""
+        if self._stepping is None:  # the hookless measured loop keeps no flag: a span is its execution
+            return self.when_finished(self.executed) if self._started > self.executed else None
+        if not self._stepping:
+            return None
+        if self._stepped is None:
+            self._stepped = self.env.event()
+        return self._stepped
 
     def push(self, action: Action) -> None:
         self.queue.append(action)
@@ -332,6 +314,7 @@ class Robot:
         tick = self.tick
         step_start = idle_from = self.t0
         cold = self.cold_draw if mode != "period" else None
+        self._stepping = False
         i = 0
         while i < self.n_actions:
             if q and (tick is None or q[0].ready <= env.now):
@@ -365,6 +348,7 @@ class Robot:
                 fresh(a.fresh)
             if self.settle:
                 yield timeout(0)
+            self._stepping = True
             e = self.execute(a)
             if mode == "period":
                 e = P
@@ -375,7 +359,10 @@ class Robot:
                     e = cold()
                 if skip is None or not skip(e):
                     yield timeout(e)
-            idle_from = env.now
+            idle_from, self._stepping = env.now, False
+            if self._stepped is not None:
+                self._stepped, stepped = None, self._stepped
+                stepped.succeed()
             if mode == "measured":
                 # Finished when executed: blocking work after it is robot idle time.
                 self._finish(a, i, start, env.now)

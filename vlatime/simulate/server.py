@@ -312,7 +312,15 @@ class SimServer:
     def get_actions(self, box: Mailbox, steps: int, inference_latency: float):
         """lerobot's GetActions (a process step): waits at the server for an
         observation, runs it, answers no sooner than `inference_latency` after
-        the question arrived. Returns (the `Mailed` observation, the `Reply`)."""
+        the question arrived. Returns (the `Mailed` observation, the `Reply`).
+
+        An answer that reaches the client while the robot executes an action is
+        taken when that execution ends, after the control loop's step (the
+        action's timestep is then the latest, and the next observation sent):
+        the live client's one thread runs an env.step to its end before it
+        handles a frame (`vlatime.runtime.client.clock`), so its receiver acts
+        and asks again only then. Taken sooner, the answer would queue the
+        timestep in progress again."""
         eng = self.engine
         arrived = eng.send(-1, kind="ask")
         if arrived is not None:
@@ -330,4 +338,7 @@ class SimServer:
         arrived = eng.send(m.obs, m.obs, "chunk")
         if arrived is not None:
             yield arrived
+        stepped = eng.robot.when_stepped()
+        if stepped is not None:
+            yield stepped
         return m, Reply(m.obs, self.env.now)
