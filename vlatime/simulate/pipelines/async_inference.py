@@ -18,6 +18,10 @@ the first), blends overlapping timesteps with `aggregate` (`weighted_average`:
 0.3 old + 0.7 new), and the survivors replace the queue.
 [lerobot src/lerobot/async_inference/robot_client.py, policy_server.py]
 
+A chunk that reaches the client while an action executes is taken when that
+execution ends, after the loop's step (its timestep is then `latest_action`),
+as vlatime's live client, one thread, takes it (`SimServer.get_actions`).
+
 A blended action's staleness is the blend of its sources' ages, weighted as
 the blend; its freshest-source age is that of the newest chunk.
 """
