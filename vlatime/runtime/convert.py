@@ -207,7 +207,7 @@ class _Legs:
 
     def __init__(self, other: list, by_start: list, jobs: dict[int, str], execs=(), mode=None, steps=None) -> None:
         self.jobs = jobs
-        # When each env.step ran (ms from its action's start; a measured step is its span): the
+        # When each env.step ran (its `step` ms from its action's start; a measured one is its span): the
         # client's one thread takes no frame then.
         steps = steps or {}
         self._stepping = sorted(
