@@ -1,4 +1,4 @@
-"""An action on its way to the robot (`vlatime.simulate.robot` executes them)."""
+"""One action on its way to the robot: `vlatime.simulate.robot.Action` (the robot's module imports it from here)."""
 
 from __future__ import annotations
 

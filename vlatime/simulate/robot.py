@@ -96,9 +96,7 @@ class Robot:
         """Let what this instant woke (a request a hook just started) run before the
         action's execution: a real env.step blocks the loop, so the runtime needs it,
         and so does a simulated robot whose requests cost it time (`hold`)."""
-        self._free_at = 0.0  # when the control thread is done with the requests it sent (`hold`)
-        self._owed = 0.0  # request time taken during a step, spent after it
-        self._stepping = False
+        self._free_at, self._owed = 0.0, 0.0  # `hold`: the thread's sends, done at / owed after a step
         self._watch: dict[int, simpy.Event] = {}
         self._calls: dict[int, Callable[[], None]] = {}
         self.capture = array("d")
@@ -111,6 +109,8 @@ class Robot:
         self._idle = 0  # ticks in a row without an action
         self.done = env.event()
         self._wake: Optional[simpy.Event] = None
+        self._stepping: Optional[bool] = None  # an action's execution under way (`_run_general` keeps it)
+        self._stepped: Optional[simpy.Event] = None
 
     # -- what pipelines read and call ---------------------------------------------------
 
@@ -157,6 +157,18 @@ class Robot:
             fn()
         else:
             self._calls[index] = fn
+
+    def when_stepped(self) -> Optional[simpy.Event]:
+        """None unless an action is being executed; else an event that fires as its execution
+        ends, before the control loop's work after it (`after_step`). The live client's one
+        thread runs an env.step to its end before it takes a frame that came meanwhile."""
+        if self._stepping is None:  # the hookless measured loop keeps no flag: a span is its execution
+            return self.when_finished(self.executed) if self._started > self.executed else None
+        if not self._stepping:
+            return None
+        if self._stepped is None:
+            self._stepped = self.env.event()
+        return self._stepped
 
     def push(self, action: Action) -> None:
         self.queue.append(action)
@@ -302,12 +314,10 @@ class Robot:
             if i == done_at:
                 self.done.succeed()
 
-    def _stepped(self) -> None:
+    def _send_owed(self) -> None:
         """A step ended: what the thread was asked to send during it, it sends now."""
-        self._stepping = False
         if self._owed:
-            self._free_at = max(self._free_at, self.env.now) + self._owed
-            self._owed = 0.0
+            self._free_at, self._owed = max(self._free_at, self.env.now) + self._owed, 0.0
 
     def _run_general(self):
         env, q = self.env, self.queue
@@ -319,6 +329,7 @@ class Robot:
         tick = self.tick
         step_start = idle_from = self.t0
         cold = self.cold_draw if mode != "period" else None
+        self._stepping = False
         i = 0
         while i < self.n_actions:
             if q and (tick is None or q[0].ready <= env.now):
@@ -355,10 +366,10 @@ class Robot:
             if self._free_at > env.now:
                 yield timeout(self._free_at - env.now)  # the requests it just sent
             idle_from = max(idle_from, self._free_at)  # sending is no idle time
+            self._stepping = True
             e = self.execute(a)
             if mode == "period":
                 e = P
-            self._stepping = True
             if self.host is not None and mode != "period":
                 yield from self.host.work(e, cold)  # a step shares the robots' cores: it may take longer than e
             else:
@@ -366,8 +377,11 @@ class Robot:
                     e = cold()
                 if skip is None or not skip(e):
                     yield timeout(e)
-            self._stepped()
-            idle_from = env.now
+            idle_from, self._stepping = env.now, False
+            self._send_owed()
+            if self._stepped is not None:
+                self._stepped, stepped = None, self._stepped
+                stepped.succeed()
             if mode == "measured":
                 # Finished when executed: blocking work after it is robot idle time.
                 self._finish(a, i, start, env.now)
