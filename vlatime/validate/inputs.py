@@ -23,10 +23,12 @@ from vlatime.runtime.client.client import ClientSpec
 
 def run_key(spec: ClientSpec, args: dict) -> dict:
     """Everything that changes a real run's result: the client's spec but for
-    where it connects and writes, the profile by its contents, and the server."""
+    where it connects and writes, the profile by its contents, the server, and
+    what the client's log records (`LOG_FORMAT`)."""
     import hashlib
 
     from vlatime import __version__
+    from vlatime.runtime.client.livelog import LOG_FORMAT
 
     key = spec.model_dump(mode="json", exclude={"uri", "log", "result", "profile"})
     key["profile_sha256"] = hashlib.sha256(Path(spec.profile).read_bytes()).hexdigest()
@@ -36,6 +38,7 @@ def run_key(spec: ClientSpec, args: dict) -> dict:
         "preset": args["preset"],
         "server_cores": list(args["server_cores"]),
         "vlatime": __version__,
+        "log_format": LOG_FORMAT,
     }
 
 

@@ -22,6 +22,11 @@ from vlatime.runtime.logs import LogFile
 from vlatime.timeline.events import EXECUTE
 from vlatime.transport import protocol
 
+#: The client log's format: 2 stamps a request's send span when the request is written (the
+#: robot's `send` stage), 1 (or none) stamped it once, before. A run logged in another format is
+#: made again, not reused (`vlatime.validate.inputs.run_key`).
+LOG_FORMAT = 2
+
 
 class LiveLog:
     """The records of one real run (see the module docstring)."""
@@ -30,7 +35,7 @@ class LiveLog:
         self.env = env
         self.records: list[dict] = []
         self.file = LogFile(path)
-        self.file.header("client", **header)
+        self.file.header("client", log_format=LOG_FORMAT, **header)
         self.robot = None  # set by the world: executions carry their capture times
         self._sent_ns: dict[int, int] = {}
 
