@@ -65,3 +65,31 @@ def test_execute_drift_counts_the_sends_the_runs_actions_held(make_profile):
     assert d["execute"] == pytest.approx(0.0) and d["send"] == pytest.approx(0.0)
     assert stage_drift(run, prof.stages)["execute"] == pytest.approx(0.1)  # taken for steps alone
     assert at_run_speed(prof, d).stages.send.mean() == pytest.approx(2.0)
+
+
+def _fid(t_action, halt_measured, halt_predicted):
+    from vlatime.validate.fidelity import Fidelity, error
+
+    rows = [
+        {"metric": "T_action_ms", "measured": t_action, "predicted": t_action, "predicted_error": 0.0},
+        {
+            "metric": "T_halt_ms",
+            "measured": halt_measured,
+            "predicted": halt_predicted,
+            "predicted_error": error(halt_predicted, halt_measured),
+        },
+    ]
+    return Fidelity("p", rows, {})
+
+
+def test_a_halt_negligible_on_both_sides_meets_its_target():
+    from vlatime.validate.fidelity import NEGLIGIBLE_HALT
+
+    small = NEGLIGIBLE_HALT * 14.0
+    assert _fid(14.0, small / 3, 0.0).meets("predicted")["T_halt_ms"]  # -100%, of next to nothing
+    assert not _fid(14.0, small / 3, 2 * small).meets("predicted")["T_halt_ms"]  # a halt the robot did not make
+    assert not _fid(14.0, 2 * small, 0.0).meets("predicted")["T_halt_ms"]  # one it made
+    assert (
+        _fid(14.0, 10.0, 11.0).meets("predicted")["T_halt_ms"]
+        and not _fid(14.0, 10.0, 12.0).meets("predicted")["T_halt_ms"]
+    )

@@ -67,6 +67,9 @@ DRIFT = 0.10
 #: The targets of the validation issue, as relative errors.
 TARGETS = {"replay": {"T_action_ms": 0.02, "T_halt_ms": 0.05}, "predicted": {"T_action_ms": 0.05, "T_halt_ms": 0.15}}
 TARGETS["at_run_speed"] = TARGETS["predicted"]
+#: A T_halt under this share of T_action is a robot that does not halt to speak of: the
+#: relative error of a near-zero mean says nothing, so there both sides under it meet the target.
+NEGLIGIBLE_HALT = 0.01
 
 
 def error(value: float, measured: float) -> float:
@@ -148,9 +151,15 @@ class Fidelity:
     ks: dict[str, dict[str, float]]
 
     def meets(self, column: str) -> dict[str, bool]:
-        """Whether each targeted metric is within the issue's target for `column`."""
+        """Whether each targeted metric is within the issue's target for `column`; a T_halt that
+        is negligible on both sides (`NEGLIGIBLE_HALT`) meets it whatever its relative error."""
         by = {r["metric"]: r for r in self.rows}
-        return {k: abs(by[k].get(f"{column}_error", float("nan"))) <= tol for k, tol in TARGETS[column].items()}
+        out = {k: abs(by[k].get(f"{column}_error", float("nan"))) <= tol for k, tol in TARGETS[column].items()}
+        if "T_halt_ms" in out and "T_action_ms" in by:
+            scale = NEGLIGIBLE_HALT * by["T_action_ms"]["measured"]
+            halt = by["T_halt_ms"]
+            out["T_halt_ms"] |= halt["measured"] <= scale and halt.get(column, float("nan")) <= scale
+        return out
 
 
 def compare(
