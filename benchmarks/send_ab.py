@@ -105,7 +105,7 @@ def model_ab(report: Path, seeds: int) -> list[dict]:
         params = fit_to_model(name, params, chunk)
         label = run_label(name, params)
         folder = report / "runs" / slug(label)
-        if label not in meta["pipelines"] or not folder.is_dir():
+        if label not in meta["pipelines"] or not folder.is_dir() or label in {r["pipeline"] for r in rows}:
             continue
         run = to_run(logs.read(logs.stored(folder / "client.jsonl")))
         p = with_saliency(name, params, run, folder)

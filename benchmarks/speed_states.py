@@ -125,15 +125,22 @@ def main() -> None:
         d = np.array([_delta(r, key) for r in rows])
         ok = ~np.isnan(d)
         corr[key] = float(np.corrcoef(d[ok], err[ok])[0, 1]) if ok.sum() > 2 else None
+    both = [r for r in rows if not np.isnan(_delta(r, "robot")) and not np.isnan(_delta(r, "server"))]
+    x = np.array([[_delta(r, "robot"), _delta(r, "server"), 1.0] for r in both])
+    y = np.array([r["T_action_predicted_error"] for r in both])
+    coef = np.linalg.lstsq(x, y, rcond=None)[0]
+    # How much of the misses' spread the two cores' slow spells account for (a description, not a model).
+    r2 = 1 - float(((y - x @ coef) ** 2).sum() / ((y - y.mean()) ** 2).sum())
     out = {
         "what": "share of slow steps (over slow x the report's fastest tenth) in each run and its "
         "pattern run, against the prediction's T_action error",
         "machine": machine_summary(),
         "slow": args.slow,
         "correlation_with_error": corr,
+        "least_squares": {"runs": len(both), "robot": coef[0], "server": coef[1], "intercept": coef[2], "r2": r2},
         "rows": rows,
     }
-    print(json.dumps({"correlation_with_error": corr}))
+    print(json.dumps({"correlation_with_error": corr, "least_squares": out["least_squares"]}))
     (Path(__file__).parent / "results" / "speed_states.json").write_text(json.dumps(out, indent=1) + "\n")
 
 
