@@ -30,19 +30,18 @@ def main() -> None:
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
     import vlatime.validate.served as served
-    from vlatime.commands.validate import select_pipelines
     from vlatime.profile.machine import machine_summary
     from vlatime.profile.schema import load_profile
     from vlatime.runtime import logs
     from vlatime.runtime.convert import to_run
     from vlatime.simulate.pipelines import pattern_of
-    from vlatime.simulate.run import run_label, simulate, slug
-    from vlatime.validate.run import fit_to_model, with_saliency
+    from vlatime.simulate.run import run_label, simulate
+    from vlatime.validate.realrun import pipeline_runs
+    from vlatime.validate.run import with_saliency
 
     report = Path(args.report).resolve()
     base = load_profile(report / "profile.json")
     meta = json.loads((report / "validation.json").read_text())
-    chunk = base.chunk_size if getattr(base, "chunk_size", None) else 4
     profiles = {}
     for pattern in ("chunk", "stream"):
         log = logs.stored(report / "runs" / f"profile-{pattern}" / "client.jsonl")
@@ -54,12 +53,9 @@ def main() -> None:
             served.MIN_SPLIT_SAMPLES = keep
         profiles[pattern] = {"split": split, "one_execute": whole}
     rows = []
-    for name, params in select_pipelines("all"):
-        params = fit_to_model(name, params, chunk)
+    for folder, spec in pipeline_runs(report):
+        name, params = spec.pipeline, spec.params
         label = run_label(name, params)
-        folder = report / "runs" / slug(label)
-        if label not in meta["pipelines"] or not folder.is_dir():
-            continue
         run = to_run(logs.read(logs.stored(folder / "client.jsonl")))
         p = with_saliency(name, params, run, folder)
         m = run.metrics()

@@ -60,6 +60,7 @@ def main() -> None:
     from vlatime.commands.validate import validate
     from vlatime.profile.machine import machine_summary
     from vlatime.profile.schema import load_profile
+    from vlatime.simulate.pipelines import pattern_of
 
     work = Path(tempfile.mkdtemp(prefix="drift_ab-"))
     rows = []
@@ -78,8 +79,7 @@ def main() -> None:
         )
         base = base or str(work / "r0" / "profile.json")
         for c in v.checks:
-            pattern = c.predicted_from.rsplit(", ", 1)[-1].rstrip(")")  # "... (served, stream)"
-            served = load_profile(work / f"r{r}" / f"profile-served-{pattern}.json")
+            served = load_profile(work / f"r{r}" / f"profile-served-{pattern_of(c.pipeline)}.json")
             rows.append({"repeat": r, **_row(c, served.stages)})
             print(
                 {

@@ -25,6 +25,7 @@ def main(folders: list[Path]) -> None:
     from vlatime.profile.machine import machine_summary
     from vlatime.profile.schema import load_profile
     from vlatime.simulate.pipelines import pattern_of
+    from vlatime.validate.realrun import pipeline_runs
     from vlatime.validate.run import check_pipeline
 
     out = {
@@ -36,17 +37,13 @@ def main(folders: list[Path]) -> None:
         v = json.loads((folder / "validation.json").read_text())
         execute = v["execute"]
         rows = {}
-        for run in sorted((folder / "runs").iterdir()):
-            spec_path = run / "spec.json"
-            if not spec_path.is_file() or run.name.startswith("profile-"):
-                continue
-            spec = json.loads(spec_path.read_text())
-            name, params = spec["pipeline"], spec["params"]
+        for run, spec in pipeline_runs(folder):
+            name, params = spec.pipeline, spec.params
             served = folder / f"profile-served-{pattern_of(name)}.json"
             row = {}
             base = folder / "profile.json"
             if not base.is_file():  # a validation given --profile: the base its runs were given
-                base = Path(spec["profile"])
+                base = Path(spec.profile)
             for kind, path in (("in-process", base), ("served", served)):
                 c = check_pipeline(
                     run.name, name, params, run / "client.jsonl.gz", load_profile(path), execute, 10, (0, 0)

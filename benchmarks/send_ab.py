@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-REQUESTS = ("chunk", "guided_chunk", "stream", "post")
 
 
 def pre_step_overhead(path: Path) -> dict:
     """Mean ms of an action's span before its step, with a send in the span and without."""
     from vlatime.runtime import logs
+    from vlatime.runtime.sends import OBSERVATION_JOBS
 
     steps, spans, sends = {}, [], []
     for r in logs.read(path):
@@ -38,7 +38,12 @@ def pre_step_overhead(path: Path) -> dict:
             steps[int(r["action"])] = float(r["ms"])
         elif r.get("kind") == "span" and r["proc"] == "client" and r["stage"] == "execute":
             spans.append(r)
-        elif r.get("kind") == "span" and r["proc"] == "client" and r["stage"] == "send" and r.get("job") in REQUESTS:
+        elif (
+            r.get("kind") == "span"
+            and r["proc"] == "client"
+            and r["stage"] == "send"
+            and r.get("job") in OBSERVATION_JOBS
+        ):
             sends.append(int(r["t0_ns"]))
     sends.sort()
     with_send, without = [], []
@@ -88,27 +93,22 @@ def _errors(name, params, run, prof, execute, seeds) -> dict:
 
 
 def model_ab(report: Path, seeds: int) -> list[dict]:
-    from vlatime.commands.validate import select_pipelines
     from vlatime.profile.schema import load_profile
     from vlatime.runtime import logs
     from vlatime.runtime.convert import to_run
     from vlatime.simulate.pipelines import pattern_of
-    from vlatime.simulate.run import run_label, slug
-    from vlatime.validate.run import fit_to_model, with_saliency
+    from vlatime.simulate.run import run_label
+    from vlatime.validate.realrun import pipeline_runs
+    from vlatime.validate.run import with_saliency
 
     base = load_profile(report / "profile.json")
     meta = json.loads((report / "validation.json").read_text())
     arms = _arms(report, base)
-    chunk = json.loads((report / "runs" / "profile-chunk" / "spec.json").read_text())["params"].get("chunk", 4)
     rows = []
-    for name, params in select_pipelines("all"):
-        params = fit_to_model(name, params, chunk)
-        label = run_label(name, params)
-        folder = report / "runs" / slug(label)
-        if label not in meta["pipelines"] or not folder.is_dir() or label in {r["pipeline"] for r in rows}:
-            continue
+    for folder, spec in pipeline_runs(report):
+        name, label = spec.pipeline, run_label(spec.pipeline, spec.params)
         run = to_run(logs.read(logs.stored(folder / "client.jsonl")))
-        p = with_saliency(name, params, run, folder)
+        p = with_saliency(name, spec.params, run, folder)
         row = {"pipeline": label, "sends": len(run.durations.get("send", [])), "in_actions": run.sends_in_actions}
         for arm, prof in arms[pattern_of(name)].items():
             row[arm] = _errors(name, p, run, prof, meta["execute"], seeds)

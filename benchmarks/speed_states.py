@@ -58,9 +58,10 @@ def _fast_level(xs: np.ndarray, bound: float):
 def report_states(folder: Path, slow: float) -> list[dict]:
     """One row per run of `folder`: its slow-step shares, the pattern's, the prediction's miss."""
     from vlatime.runtime import logs
-    from vlatime.simulate.run import slug
+    from vlatime.simulate.pipelines import pattern_of
+    from vlatime.simulate.run import run_label
+    from vlatime.validate.realrun import PATTERN_RUN_PREFIX, pipeline_runs
 
-    meta = json.loads((folder / "validation.json").read_text())
     runs = {p.name: _series(logs.stored(p / "client.jsonl")) for p in sorted((folder / "runs").glob("*/"))}
     base = {"robot": np.percentile(np.concatenate([s["robot"] for s in runs.values()]), 10)}
     for job in {s["job"] for s in runs.values()} - {None}:
@@ -75,18 +76,19 @@ def report_states(folder: Path, slow: float) -> list[dict]:
         if r["metric"] == "T_action_ms":
             errors[r["pipeline"]] = float(r["predicted_error"])
     rows = []
-    for label, check in meta["pipelines"].items():
-        name, pattern = slug(label), check["predicted_from"].rsplit(", ", 1)[-1].rstrip(")")
-        if name not in share or f"profile-{pattern}" not in share:
+    for run, spec in pipeline_runs(folder):
+        name, label = run.name, run_label(spec.pipeline, spec.params)
+        pattern = f"{PATTERN_RUN_PREFIX}{pattern_of(spec.pipeline)}"
+        if pattern not in share:
             continue
         rows.append(
             {
                 "report": folder.name,
                 "pipeline": label,
                 "run_slow_share": share[name],
-                "profile_slow_share": share[f"profile-{pattern}"],
+                "profile_slow_share": share[pattern],
                 "run_fast_ms": fast[name],
-                "profile_fast_ms": fast[f"profile-{pattern}"],
+                "profile_fast_ms": fast[pattern],
                 "T_action_predicted_error": errors.get(label),
             }
         )

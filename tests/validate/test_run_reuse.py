@@ -26,3 +26,14 @@ def test_a_run_logged_in_another_format_is_made_again(tmp_path):
     older = {k: v for k, v in key.items() if k != "log_format"}  # a run made before the format was keyed
     (tmp_path / "run.json").write_text(json.dumps(older))
     assert not reusable(tmp_path, key)
+
+
+def test_a_folders_pipeline_runs_leave_the_pattern_runs_out(tmp_path):
+    from vlatime.validate.realrun import PATTERN_RUN_PREFIX, pipeline_runs
+
+    spec = _spec(tmp_path)
+    for name in ("sync", f"{PATTERN_RUN_PREFIX}chunk"):
+        (tmp_path / "runs" / name).mkdir(parents=True)
+        (tmp_path / "runs" / name / "spec.json").write_text(spec.model_dump_json())
+    (tmp_path / "runs" / "server.jsonl.gz").write_bytes(b"")
+    assert [(run.name, s) for run, s in pipeline_runs(tmp_path)] == [("sync", spec)]

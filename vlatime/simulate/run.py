@@ -215,11 +215,9 @@ def choose_engine(engine: str, pipeline: str, params, keep_log: bool, actions: A
         why = f"a lossy link ({network.id}, loss {network.loss:g}): the vector engine has no resends"
     if why is None and profile is not None and profile.stages.reply_transport is not None:
         why = "a profile with a reply_transport stage (a served one): the vector engine draws one transport"
-    if why is None and profile is not None and profile.stages.robot_stages():
-        why = (
-            f"a profile with {' and '.join(profile.stages.robot_stages())} (a served one): "
-            "the vector engine's robot only executes"
-        )
+    extra = profile.stages.robot_stages() if profile is not None else []
+    if why is None and extra:
+        why = f"a profile with {' and '.join(extra)} (a served one): the vector engine's robot only executes"
     if engine == "vector" and why is not None:
         raise VlatimeError(f"the vector engine does not run this: {why}; use --engine simpy or auto")
     if engine == "vector" or (why is None and not keep_log):

@@ -70,3 +70,18 @@ def real_run(
         logs.compress(log)  # finished: kept compressed, read as it is
     load = json.loads(load_file.read_text()) if load_file.is_file() else {"before": 0.0, "after": 0.0}
     return RealRun(logs.stored(log), load["before"], load["after"]), None
+
+
+#: A served profile's pattern runs are kept beside the pipelines' under this prefix.
+PATTERN_RUN_PREFIX = "profile-"
+
+
+def pipeline_runs(folder: Path) -> list[tuple[Path, ClientSpec]]:
+    """The pipelines' runs a validation folder holds (`runs/<run>/spec.json`; the served
+    profiles' pattern runs left out), with the spec each ran, in folder order."""
+    out = []
+    for run in sorted((folder / "runs").iterdir()):
+        spec = run / "spec.json"
+        if spec.is_file() and not run.name.startswith(PATTERN_RUN_PREFIX):
+            out.append((run, ClientSpec.model_validate_json(spec.read_text())))
+    return out

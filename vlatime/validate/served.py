@@ -34,7 +34,7 @@ from vlatime.profile.distributions import Empirical
 from vlatime.profile.schema import COLD_IDLE_MS, Profile, load_profile
 from vlatime.runtime import logs
 from vlatime.runtime.convert import to_run
-from vlatime.validate.realrun import real_run
+from vlatime.validate.realrun import PATTERN_RUN_PREFIX, real_run
 
 #: The stages a pattern run measures, and so replaces in the served profile.
 SERVED_STAGES = (
@@ -133,7 +133,9 @@ def measure(
         if progress:
             progress(f"profiling the {pattern} pattern through the server ({name})")
         # Back to back: an action's cost to the robot, control loop included, whatever the runs' pacing.
-        run, why = real_run(folder / "runs" / f"profile-{pattern}", name, params, uri, base_path, args, "measured")
+        run, why = real_run(
+            folder / "runs" / f"{PATTERN_RUN_PREFIX}{pattern}", name, params, uri, base_path, args, "measured"
+        )
         if run is None:
             raise VlatimeError(f"measuring the served profile ({pattern} pattern) failed: {why}")
         out[pattern] = from_runs(base, pattern, [run.log]).save(folder / f"profile-served-{pattern}.json")
